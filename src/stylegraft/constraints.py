@@ -1,0 +1,124 @@
+"""Constraints on the target motion (paper §5.1–5.2, foot placement and ``keep`` of §6).
+
+Each constraint is a small object with one job (after mink's tasks): given the solver's state at
+a set of frames it returns its residual ``[f, rows]`` and its Jacobian ``[f, rows, K, 3]`` with
+respect to small world-frame rotations ``omega_k`` of the K variable joints, each about its own
+joint position. The solver only assembles and solves.
+
+Derivatives: rotating joint k by ``omega`` moves a descendant point c by ``omega x (p_c - p_k)``;
+it changes joint k's own local angle about axis ``a`` by ``(R_world_k a) . omega``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import quat
+from .features import joint_angle
+
+
+@dataclass
+class SolveState:
+    """Forward-kinematics state at the frames being solved."""
+
+    frames: np.ndarray  # [f] clip frame indices
+    rot_local: np.ndarray  # [f, J, 4]
+    rot_world: np.ndarray  # [f, J, 4]
+    pos_world: np.ndarray  # [f, J, 3]
+    var_joints: np.ndarray  # [K] joints the solver may rotate
+    ancestors: np.ndarray  # [J, J] bool, ancestors[c, k]: k is a proper ancestor of c
+
+
+def point_jacobian(state: SolveState, joint: int) -> np.ndarray:
+    """[f, 3, K, 3] derivative of joint's world position w.r.t. omega of each variable joint."""
+    k = state.var_joints
+    r = state.pos_world[:, joint, None, :] - state.pos_world[:, k, :]  # [f, K, 3]
+    r = r * state.ancestors[joint, k][None, :, None]
+    rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
+    jac = np.zeros((len(r), 3, len(k), 3))
+    jac[:, 0, :, 1], jac[:, 0, :, 2] = rz, -ry
+    jac[:, 1, :, 0], jac[:, 1, :, 2] = -rz, rx
+    jac[:, 2, :, 0], jac[:, 2, :, 1] = ry, -rx
+    return jac
+
+
+@dataclass(eq=False)
+class Constraint:
+    """Base: ``active [F]`` frames, tolerance on its error, rows per frame, a name for reports."""
+
+    name: str
+    active: np.ndarray  # [F] bool
+    weight: float = 1.0
+    rows: int = 3
+    row_scale: float = 1.0  # residual rows are multiplied by this (positions -> ~radians)
+    tol_mean: float = np.inf
+    tol_max: float = np.inf
+    error_scale: float = 1.0  # errors are reported relative to this (e.g. the RV length)
+
+    def residual(self, state: SolveState) -> np.ndarray:
+        raise NotImplementedError
+
+    def jacobian(self, state: SolveState) -> np.ndarray:
+        raise NotImplementedError
+
+    def error(self, state: SolveState) -> np.ndarray:
+        """[f] the constraint's error in its own units (distance or radians)."""
+        return np.linalg.norm(self.residual(state), axis=-1)
+
+
+@dataclass(eq=False)
+class RelativePosition(Constraint):
+    """§5.1: the leading joint at ``target_world(t)`` relative to the base joint."""
+
+    lead: int = 0
+    base: int = 0
+    target_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # [F, 3]
+
+    def residual(self, state: SolveState) -> np.ndarray:
+        rv = state.pos_world[:, self.lead] - state.pos_world[:, self.base]
+        return self.target_world[state.frames] - rv
+
+    def jacobian(self, state: SolveState) -> np.ndarray:
+        return point_jacobian(state, self.lead) - point_jacobian(state, self.base)
+
+
+@dataclass(eq=False)
+class WorldPosition(Constraint):
+    """Foot placement: a joint held at ``target_world(t)`` (NaN frames are inactive)."""
+
+    joint: int = 0
+    target_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # [F, 3]
+
+    def residual(self, state: SolveState) -> np.ndarray:
+        return np.nan_to_num(self.target_world[state.frames] - state.pos_world[:, self.joint])
+
+    def jacobian(self, state: SolveState) -> np.ndarray:
+        return point_jacobian(state, self.joint)
+
+
+@dataclass(eq=False)
+class JointAngle(Constraint):
+    """§5.2: a joint's signed angle about its dominant axis set to ``target_rad(t)``."""
+
+    joint: int = 0
+    axis_local: np.ndarray = field(default_factory=lambda: np.zeros(3))  # in the ref frame
+    ref_rot: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    target_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [F]
+    rows: int = 1
+
+    def residual(self, state: SolveState) -> np.ndarray:
+        angle = joint_angle(state.rot_local[:, self.joint], self.ref_rot, self.axis_local)
+        return (self.target_rad[state.frames] - angle)[:, None]
+
+    def jacobian(self, state: SolveState) -> np.ndarray:
+        k = state.var_joints
+        jac = np.zeros((len(state.frames), 1, len(k), 3))
+        slot = np.nonzero(k == self.joint)[0]
+        if len(slot):
+            jac[:, 0, slot[0]] = quat.rotate(state.rot_world[:, self.joint], self.axis_local)
+        return jac
+
+    def error(self, state: SolveState) -> np.ndarray:
+        return np.abs(self.residual(state)[:, 0])
