@@ -9,16 +9,20 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 from rich.tree import Tree
 
 from . import pipeline
 from .errors import StylegraftError
+from .project import load_project, project_json_schema
 
 app = typer.Typer(
     help="Graft the style of one character's motion onto a character with a different body.",
@@ -98,6 +102,107 @@ def creature(
     motion = pipeline.write_creature(name, output, frames=frames)
     if not quiet:
         out.print(f"wrote {output}: {motion.skeleton.num_joints} joints, {motion.num_frames} frames")
+
+
+@contextmanager
+def _progress(quiet: bool, label: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A rich progress bar fed by the solver's level callback (nothing when quiet)."""
+    if quiet:
+        yield None
+        return
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=err, transient=True) as bar:
+        task = bar.add_task(label, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+def _print_report(report: dict[str, Any], title: str) -> None:
+    o = report["overall"]
+    table = Table("group", "pos err mean", "pos err max", "corr", "posture src/tgt °",
+                  "amp ratio req/got", title=title)
+    for g in report["groups"]:
+        p, a = g.get("position"), g.get("amplitude")
+        table.add_row(
+            f"{g['source']} → {g['target']}",
+            f"{p['mean_rel']:.2%}" if p else "-", f"{p['max_rel']:.2%}" if p else "-",
+            f"{p['angle_correlation']:.2f}" if p else "-",
+            f"{p['posture_shift_source_deg']:.1f} / {p['posture_shift_target_deg']:.1f}" if p else "-",
+            f"{a['requested_ratio']:.2f} / {a['achieved_ratio']:.2f}" if a else "-",
+        )
+    out.print(table)
+    out.print(
+        f"bone length err {o['bone_length_error_rel']:.1e}  jitter ×{o['jitter_ratio']:.2f}  "
+        f"foot sliding {o['foot_sliding_before']:.2f} → {o['foot_sliding_after']:.2f}  "
+        f"unconstrained dev {o['unconstrained_deviation_max_rel']:.2%}  "
+        f"solve {report['stages_s'].get('solve', 0):.2f} s"
+    )
+    for u in report["unreached"]:
+        err.print(f"[yellow]not reached:[/] {u['constraint']}: mean {u['mean']:.4g} max {u['max']:.4g} "
+                  f"(tolerance {u['tolerance_mean']:.4g}/{u['tolerance_max']:.4g}), missed by {u['missed_by']:.4g}")
+
+
+@app.command()
+def run(
+    project_file: Annotated[Path, typer.Argument(help="The project YAML.")],
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run a project: extract the style, transfer it, write the output and its quality report."""
+    project = load_project(_existing(project_file))
+    with _progress(quiet or as_json, "solving") as progress:
+        result = pipeline.run_project(project, progress=progress)
+    if as_json:
+        _print_json(result.report)
+    elif not quiet:
+        _print_report(result.report, project_file.name)
+        out.print("wrote " + ", ".join(str(p) for p in result.outputs))
+
+
+@app.command()
+def extract(
+    project_file: Annotated[Path, typer.Argument(help="A project YAML with a source section.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Style file to write (.json).")],
+    quiet: QuietOpt = False,
+) -> None:
+    """Extract the source groups' features once into a reusable style file."""
+    project = load_project(_existing(project_file))
+    if project.source is None:
+        raise StylegraftError(f"{project_file}: extract needs a 'source' section (this project names a style file)")
+    style = pipeline.extract_to_file(project, output)
+    if not quiet:
+        out.print(f"wrote {output}: {len(style.groups)} groups, {style.num_frames} frames at {style.fps:g} fps")
+
+
+@app.command("transfer")
+def transfer_cmd(
+    style: Annotated[Path, typer.Argument(help="A style file from `stylegraft extract`.")],
+    target: Annotated[Path, typer.Argument(help="The target motion (.bvh, .gltf, .glb).")],
+    mapping: Annotated[Path, typer.Option("--mapping", "-m", help="Project YAML with target groups and mapping.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output .bvh or .glb.")],
+    animation: Annotated[str | None, typer.Option(help="glTF animation of the target.")] = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Apply a saved style to a target with a mapping (features are not extracted again)."""
+    project = load_project(_existing(mapping))
+    with _progress(quiet or as_json, "solving") as progress:
+        result = pipeline.transfer_files(_existing(style), _existing(target), project, output,
+                                         animation=animation, progress=progress)
+    if as_json:
+        _print_json(result.report)
+    elif not quiet:
+        _print_report(result.report, target.name)
+        out.print("wrote " + ", ".join(str(p) for p in result.outputs))
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of the project file."""
+    _print_json(project_json_schema())
 
 
 def main() -> None:

@@ -89,7 +89,7 @@ def positional_feature(
     mean_len = np.linalg.norm(rv_n, axis=-1).mean()
     if mean_len <= 0:
         raise SolveError("the representative vector has zero length in the neutral clip")
-    neutral_at = _interp_rows(unit(rv_n), neutral_frame_of_styled)
+    neutral_at = sample_rows(unit(rv_n), neutral_frame_of_styled)
     return PositionalFeature(
         direction=unit(rv_s),
         length_ratio=np.linalg.norm(rv_s, axis=-1) / mean_len,
@@ -98,14 +98,6 @@ def positional_feature(
         mean_styled=mean_direction(rv_s),
         rest_direction=unit(rest_direction),
     )
-
-
-def _interp_rows(x: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    f = np.clip(frames, 0, len(x) - 1)
-    i0 = np.floor(f).astype(int)
-    i1 = np.minimum(i0 + 1, len(x) - 1)
-    a = (f - i0)[:, None]
-    return (1 - a) * x[i0] + a * x[i1]
 
 
 def mean_rotation(q: np.ndarray) -> np.ndarray:
@@ -202,3 +194,43 @@ def axis_in_heading(rot_world_frame: np.ndarray, rot_heading: np.ndarray, axis: 
     For ``q_local = q_ref · exp(theta · axis)`` that frame is ``parent_world · q_ref``.
     """
     return unit(to_heading(rot_heading, quat.rotate(rot_world_frame, axis)).mean(0))
+
+
+def sample_rows(x: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Linear interpolation of per-frame rows ``x [F, ...]`` at fractional ``frames``."""
+    f = np.clip(frames, 0, len(x) - 1)
+    i0 = np.floor(f).astype(int)
+    i1 = np.minimum(i0 + 1, len(x) - 1)
+    a = (f - i0).reshape((-1,) + (1,) * (x.ndim - 1))
+    return (1 - a) * x[i0] + a * x[i1]
+
+
+@dataclass(frozen=True, eq=False)
+class GroupStyle:
+    """Everything extracted from one source group: what a style file stores per group."""
+
+    name: str
+    joints: tuple[str, ...]
+    features: tuple[str, ...]
+    base: str | None
+    lead: str | None
+    window_s: tuple[float, float] | None
+    position: PositionalFeature | None
+    amplitude: AmplitudeFeature | None
+
+
+@dataclass(frozen=True, eq=False)
+class Style:
+    """The paper's reusable style (its third contribution): features extracted once."""
+
+    groups: dict[str, GroupStyle]
+    fps: float  # of the stylized clip, on whose frames the positional features live
+    num_frames: int
+    cyclic: bool
+    lateral_axis: np.ndarray  # [3] the source's side axis in its heading frame (for mirror)
+    timing_curve: np.ndarray  # [Fs, 2] stylized clip's gait curve, for aligning to targets
+    provenance: dict
+
+    @property
+    def duration(self) -> float:
+        return self.num_frames / self.fps

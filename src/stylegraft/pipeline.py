@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import json
 import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .io import load_motion, save_motion
+from . import __version__
+from .errors import ProjectError
+from .features import Style
+from .io import atomic_write, load_motion, save_motion
 from .motion import Motion
+from .project import Project
+from .report import quality_report
+from .style_file import file_sha256, load_style
+from .transfer import build_problem, extract_style, transfer
 
 
 def inspect_file(path: str | os.PathLike, animation: str | None = None) -> dict[str, Any]:
@@ -64,3 +75,109 @@ def write_creature(name: str, path: str | os.PathLike, frames: int | None = None
 
 def _animation_key(animation: str | None) -> str | int | None:
     return int(animation) if animation is not None and animation.isdigit() else animation
+
+
+# -- the style-transfer pipeline ---------------------------------------------------------------
+@dataclass
+class RunResult:
+    """What one transfer produced: the stylized motion, its quality report and written files."""
+
+    motion: Motion
+    report: dict[str, Any]
+    outputs: list[Path] = field(default_factory=list)
+
+
+def load_sources(project: Project) -> tuple[Motion, Motion]:
+    src = project.source
+    neutral = load_motion(project.resolve(src.neutral), animation=src.neutral_animation)
+    styled = load_motion(project.resolve(src.styled), animation=src.styled_animation)
+    return neutral, styled
+
+
+def extract_project_style(project: Project) -> Style:
+    """§4 on a project's source clips and groups (or its saved style file)."""
+    if project.style is not None:
+        return load_style(project.resolve(project.style))
+    neutral, styled = load_sources(project)
+    src = project.source
+    provenance = {
+        "stylegraft": __version__,
+        "neutral": {"file": str(src.neutral), "sha256": file_sha256(project.resolve(src.neutral))},
+        "styled": {"file": str(src.styled), "sha256": file_sha256(project.resolve(src.styled))},
+        "timing_neutral": project.timing.neutral,
+        "feature_smoothing_s": project.solve.feature_smoothing_s,
+    }
+    return extract_style(neutral, styled, src.groups, project.timing, project.solve.feature_smoothing_s,
+                         provenance)
+
+
+def transfer_style(style: Style, target: Motion, project: Project,
+                   progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """§5 on an in-memory target: build the constraints, solve, measure."""
+    t0 = time.perf_counter()
+    setup = build_problem(style, target, project.target, project.mapping, project.timing, project.solve)
+    t1 = time.perf_counter()
+    result = transfer(setup, project.solve, progress=progress)
+    t2 = time.perf_counter()
+    report = quality_report(setup, result, {})
+    report["stages_s"] = {"constraints": t1 - t0, "solve": t2 - t1,
+                          "report": time.perf_counter() - t2}
+    return RunResult(result.motion, report)
+
+
+def run_project(project: Project, progress: Callable[[int, int], None] | None = None,
+                write: bool = True) -> RunResult:
+    """The whole job of ``stylegraft run``: extract, transfer, write the output and report."""
+    t0 = time.perf_counter()
+    _check_inputs(project)
+    style = extract_project_style(project)
+    t1 = time.perf_counter()
+    target_path = project.resolve(project.target.motion)
+    target = load_motion(target_path, animation=project.target.animation)
+    t2 = time.perf_counter()
+    run = transfer_style(style, target, project, progress)
+    run.report["stages_s"] = {"extract": t1 - t0, "load_target": t2 - t1, **run.report["stages_s"]}
+    if write:
+        run.outputs = write_outputs(run, project, target_path)
+    return run
+
+
+def write_outputs(run: RunResult, project: Project, target_path: Path) -> list[Path]:
+    out = project.resolve(project.output)
+    template = target_path if target_path.suffix.lower() in (".glb", ".gltf") else None
+    if template is not None and out.suffix.lower() not in (".glb", ".gltf"):
+        template = None
+    save_motion(run.motion, out, template=template)
+    report_path = project.report_path()
+    with atomic_write(report_path, "w", encoding="utf-8") as fh:
+        json.dump(run.report, fh, indent=2, default=float)
+    return [out, report_path]
+
+
+def _check_inputs(project: Project) -> None:
+    missing = project.missing_files()
+    if missing:
+        raise ProjectError(f"{project.base_dir}: missing input files: " + "; ".join(missing))
+
+
+def transfer_files(style_path: str | os.PathLike, target_path: str | os.PathLike, project: Project,
+                   output: str | os.PathLike, animation: str | None = None,
+                   progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """``stylegraft transfer``: a saved style onto one target, with the project's mapping."""
+    style = load_style(style_path)
+    target_path = Path(target_path)
+    project = project.model_copy(update={"output": Path(output).resolve(), "report": None})
+    target = load_motion(target_path, animation=_animation_key(animation or project.target.animation))
+    run = transfer_style(style, target, project, progress)
+    run.outputs = write_outputs(run, project, target_path)
+    return run
+
+
+def extract_to_file(project: Project, output: str | os.PathLike) -> Style:
+    """``stylegraft extract``: the project's source features written as a style file."""
+    from .style_file import save_style
+
+    _check_inputs(project)
+    style = extract_project_style(project)
+    save_style(style, output)
+    return style

@@ -1,0 +1,109 @@
+"""Style files: extracted features saved once and reused on any target (the paper's third
+contribution). One JSON document: format version, provenance (input file hashes, parameters),
+the source groups with their representative vectors, and the feature arrays as nested lists —
+readable anywhere, no pickle.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ProjectError
+from .features import AmplitudeFeature, GroupStyle, JointAmplitude, PositionalFeature, Style
+from .io import atomic_write
+
+FORMAT = "stylegraft-style"
+VERSION = 1
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _arr(x: np.ndarray) -> list:
+    return np.round(np.asarray(x, dtype=float), 9).tolist()
+
+
+def style_to_dict(style: Style) -> dict[str, Any]:
+    groups = {}
+    for name, g in style.groups.items():
+        d: dict[str, Any] = {"joints": list(g.joints), "features": list(g.features), "base": g.base,
+                             "lead": g.lead, "window_s": list(g.window_s) if g.window_s else None}
+        if g.position is not None:
+            p = g.position
+            d["position"] = {k: _arr(getattr(p, k)) for k in
+                             ("direction", "length_ratio", "neutral_direction", "mean_neutral",
+                              "mean_styled", "rest_direction")}
+        if g.amplitude is not None:
+            a = g.amplitude
+            d["amplitude"] = {
+                "ratio": a.ratio, "offset_rad": a.offset_rad, "offset_relative": a.offset_relative,
+                "axis_heading": _arr(a.axis_heading),
+                "joints": [{"joint": j.joint, "axis_local": _arr(j.axis_local), "ref_rot": _arr(j.ref_rot),
+                            "range_neutral_rad": j.range_neutral_rad, "range_styled_rad": j.range_styled_rad,
+                            "mid_neutral_rad": j.mid_neutral_rad, "mid_styled_rad": j.mid_styled_rad}
+                           for j in a.joints]}
+        groups[name] = d
+    return {"format": FORMAT, "version": VERSION, "provenance": style.provenance, "fps": style.fps,
+            "num_frames": style.num_frames, "cyclic": style.cyclic,
+            "lateral_axis": _arr(style.lateral_axis), "timing_curve": _arr(style.timing_curve),
+            "groups": groups}
+
+
+def style_from_dict(d: dict[str, Any], where: str = "style") -> Style:
+    if d.get("format") != FORMAT:
+        raise ProjectError(f"{where}: not a stylegraft style file (format {d.get('format')!r})")
+    if d.get("version") != VERSION:
+        raise ProjectError(f"{where}: style format version {d.get('version')} is not supported "
+                           f"(this stylegraft reads version {VERSION}); extract the style again")
+    try:
+        groups = {n: _group_from(n, g) for n, g in d["groups"].items()}
+        return Style(groups, float(d["fps"]), int(d["num_frames"]), bool(d["cyclic"]),
+                     np.array(d["lateral_axis"]), np.array(d["timing_curve"]).reshape(-1, 2),
+                     dict(d.get("provenance", {})))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ProjectError(f"{where}: style file is damaged ({exc!r}); extract the style again") from None
+
+
+def _group_from(name: str, g: dict[str, Any]) -> GroupStyle:
+    pos = amp = None
+    if g.get("position"):
+        pos = PositionalFeature(**{k: np.array(v) for k, v in g["position"].items()})
+    if g.get("amplitude"):
+        a = g["amplitude"]
+        joints = tuple(JointAmplitude(j["joint"], np.array(j["axis_local"]), np.array(j["ref_rot"]),
+                                      j["range_neutral_rad"], j["range_styled_rad"],
+                                      j["mid_neutral_rad"], j["mid_styled_rad"]) for j in a["joints"])
+        amp = AmplitudeFeature(a["ratio"], a["offset_rad"], a["offset_relative"],
+                               np.array(a["axis_heading"]), joints)
+    window = tuple(g["window_s"]) if g.get("window_s") else None
+    return GroupStyle(name, tuple(g["joints"]), tuple(g["features"]), g.get("base"), g.get("lead"),
+                      window, pos, amp)
+
+
+def save_style(style: Style, path: str | os.PathLike) -> None:
+    with atomic_write(path, "w", encoding="utf-8") as fh:
+        json.dump(style_to_dict(style), fh, separators=(",", ":"))
+
+
+def load_style(path: str | os.PathLike) -> Style:
+    path = Path(path)
+    if not path.is_file():
+        raise ProjectError(f"{path}: no such style file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ProjectError(f"{path}: not a JSON style file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ProjectError(f"{path}: not a stylegraft style file")
+    return style_from_dict(data, where=str(path))

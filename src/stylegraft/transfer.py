@@ -1,0 +1,343 @@
+"""Feature extraction and transfer: the stages of the paper composed on in-memory motions.
+
+``extract_style`` turns a neutral and a stylized source clip plus source groups into a
+:class:`~stylegraft.features.Style` (§4); ``build_problem`` turns a style, a target motion,
+target groups and the mapping into constraints and stiffness (§5.1–5.2, feet, keep);
+``transfer`` solves it (§5.3) and measures the result. No file I/O here: see ``pipeline``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import quat, timing
+from .constraints import Constraint, JointAngle, RelativePosition, WorldPosition
+from .contacts import contact_targets, detect_contacts, find_feet_in_motion
+from .errors import SolveError
+from .features import (
+    MIN_RANGE_RAD,
+    GroupStyle,
+    Style,
+    amplitude_feature,
+    axis_in_heading,
+    dominant_axis,
+    joint_angle,
+    mean_rotation,
+    positional_feature,
+    range_and_midpoint,
+    sample_rows,
+)
+from .groups import (
+    Group,
+    alignment,
+    body_root,
+    heading_rotation,
+    lateral_axis,
+    make_group,
+    mean_direction,
+    mirror_matrix,
+    rest_rv_direction,
+    rv_heading,
+    unit,
+)
+from .kinematics import forward
+from .motion import Motion
+from .solve import Problem, SolveOptions, SolveResult, solve
+
+
+@dataclass(eq=False)
+class Character:
+    """A motion with its forward kinematics and heading frame, computed once."""
+
+    motion: Motion
+    rot_world: np.ndarray
+    pos_world: np.ndarray
+    root: int
+    rot_heading: np.ndarray
+
+    @classmethod
+    def of(cls, motion: Motion) -> Character:
+        rot_world, pos_world = forward(motion)
+        root = body_root(motion)
+        return cls(motion, rot_world, pos_world, root, heading_rotation(rot_world[:, root]))
+
+    def rv(self, base: int, lead: int) -> np.ndarray:
+        return rv_heading(self.pos_world, self.rot_heading, base, lead)
+
+    def gait_curve(self) -> np.ndarray:
+        """[F, 2] mean near-ground joint height and speed: comparable across bodies."""
+        curves = timing.alignment_curves(self.pos_world, fps=self.motion.fps)
+        k = curves.shape[1] // 2
+        return np.stack([curves[:, :k].mean(1), curves[:, k:].mean(1)], axis=1)
+
+
+def _group(sk, name: str, spec: Any, where: str) -> Group:
+    stiff = [spec.stiffness_of(n) for n in spec.joints]
+    return make_group(sk, name, spec.joints, spec.features, spec.base, spec.lead,
+                      spec.window, stiff, spec.keep, where=where)
+
+
+def _is_cyclic(curve: np.ndarray, fps: float) -> bool:
+    return timing.cycle_period(curve, fps) is not None
+
+
+def extract_style(neutral: Motion, styled: Motion, group_specs: dict[str, Any],
+                  timing_spec: Any, smoothing_s: float, provenance: dict | None = None) -> Style:
+    """§4: source groups -> positional and angle-amplitude features of the stylized clip."""
+    if neutral.skeleton.names != styled.skeleton.names:
+        raise SolveError("the neutral and stylized source clips must have the same skeleton")
+    cn, cs = Character.of(neutral), Character.of(styled)
+    sk = neutral.skeleton
+    n_of_s = _neutral_frames_of_styled(cn, cs, timing_spec.neutral)
+    groups = {}
+    for name, spec in group_specs.items():
+        g = _group(sk, name, spec, where=f"source.groups.{name}")
+        window = _window_mask(styled, g.window_s)
+        pos = amp = None
+        if g.has_rv:
+            pos = positional_feature(cs.rv(g.base, g.lead), cn.rv(g.base, g.lead), n_of_s,
+                                     rest_rv_direction(sk, g.base, g.lead), styled.fps, smoothing_s)
+        if "amplitude" in g.features:
+            js = g.joints[g.joints > 0]
+            par = np.maximum(sk.parents[js], 0)
+            amp = amplitude_feature(
+                [sk.names[j] for j in js], neutral.rot_local[:, js], styled.rot_local[window][:, js],
+                cn.rot_world[:, par], cn.rot_heading, neutral.fps, styled.fps, smoothing_s, group=name)
+        groups[name] = GroupStyle(name, tuple(sk.names[j] for j in g.joints), g.features,
+                                  sk.names[g.base] if g.has_rv else None,
+                                  sk.names[g.lead] if g.has_rv else None, g.window_s, pos, amp)
+    curve = cs.gait_curve()
+    return Style(groups, styled.fps, styled.num_frames, _is_cyclic(curve, styled.fps),
+                 lateral_axis(cs.pos_world, cs.rot_heading, cs.root), curve, dict(provenance or {}))
+
+
+def _window_mask(m: Motion, window_s: tuple[float, float] | None) -> np.ndarray:
+    if window_s is None:
+        return np.ones(m.num_frames, dtype=bool)
+    t = m.times
+    mask = (t >= window_s[0]) & (t <= window_s[1])
+    if not mask.any():
+        raise SolveError(f"time window {window_s} s lies outside the {m.duration:.2f} s clip")
+    return mask
+
+
+def _neutral_frames_of_styled(cn: Character, cs: Character, mode: str) -> np.ndarray:
+    """[Fs] fractional neutral frame matching each stylized frame."""
+    ts = cs.motion.times
+    if mode == "scale":
+        tmap = timing.scale_offset(cn.motion.duration / max(cs.motion.duration, 1e-9), 0.0, cn.motion.duration)
+    elif mode == "cycle":
+        tmap = timing.align_cycles(cs.gait_curve(), cs.motion.fps, cn.gait_curve(), cn.motion.fps)
+    else:
+        cyclic = _is_cyclic(cn.gait_curve(), cn.motion.fps) and _is_cyclic(cs.gait_curve(), cs.motion.fps)
+        tmap = timing.align_dtw(_pose_curves(cs), cs.motion.fps, _pose_curves(cn), cn.motion.fps, cyclic)
+    return tmap(ts) * cn.motion.fps
+
+
+def _pose_curves(c: Character) -> np.ndarray:
+    """Root-relative joint positions in the heading frame, flattened: DTW features of one body."""
+    rel = c.pos_world - c.pos_world[:, c.root : c.root + 1]
+    local = quat.rotate(quat.inv(c.rot_heading)[:, None], rel)
+    return local.reshape(len(local), -1)
+
+
+# -- transfer ---------------------------------------------------------------------------------
+@dataclass
+class GroupLink:
+    """One mapped (source group, target group) pair as built into the problem."""
+
+    source: str
+    target: str
+    group: Group
+    alignment: np.ndarray  # [3, 3] M
+    position: RelativePosition | None = None
+    angles: list[JointAngle] = field(default_factory=list)
+    requested_ratio: float | None = None
+    source_rv_styled: np.ndarray | None = None  # [F, 3] source RV dirs at target frames
+    source_rv_neutral: np.ndarray | None = None
+
+
+@dataclass
+class Setup:
+    """A built problem with what the report needs to judge it."""
+
+    problem: Problem
+    target: Character
+    links: list[GroupLink]
+    feet: list[int]
+    contacts: np.ndarray  # [F, nf]
+    time_map: timing.TimeMap
+    groups: dict[str, Group]
+
+
+def source_time_map(style: Style, target: Character, spec: Any) -> timing.TimeMap:
+    """Target time -> stylized source time (the paper's sliders, DTW or cycle matching)."""
+    cyclic = style.cyclic if spec.cyclic == "auto" else bool(spec.cyclic)
+    if spec.mode == "scale":
+        return timing.scale_offset(spec.scale, spec.offset, style.duration, cyclic)
+    if spec.mode == "cycle":
+        try:
+            return timing.align_cycles(target.gait_curve(), target.motion.fps, style.timing_curve, style.fps)
+        except Exception as exc:  # noqa: BLE001 - a clip without a cycle falls back to scale
+            if not isinstance(exc, SolveError):
+                raise
+            return timing.scale_offset(1.0, spec.offset, style.duration, cyclic)
+    return timing.align_dtw(target.gait_curve(), target.motion.fps, style.timing_curve, style.fps, cyclic)
+
+
+def build_problem(style: Style, target_motion: Motion, target_spec: Any, mapping: list[Any],
+                  timing_spec: Any, solve_spec: Any) -> Setup:
+    """§5: constraints on the target's own motion from the style's features."""
+    tgt = Character.of(target_motion)
+    sk = target_motion.skeleton
+    height = sk.height()
+    groups = {n: _group(sk, n, s, where=f"target.groups.{n}") for n, s in target_spec.groups.items()}
+    tmap = source_time_map(style, tgt, timing_spec)
+    stiffness = np.full(sk.num_joints, float(solve_spec.stiffness_outside))
+    for g in groups.values():
+        stiffness[g.joints] = g.stiffness
+    locked = np.zeros(sk.num_joints, dtype=bool)
+    locked[sk.chain_to_root(tgt.root)] = True
+    if solve_spec.root == "rotate":
+        locked[tgt.root] = False
+        stiffness[tgt.root] = solve_spec.root_stiffness
+    for g in groups.values():
+        if g.keep:
+            locked[g.joints] = True
+    links = []
+    for k, mp in enumerate(mapping):
+        gs = style.groups.get(mp.source)
+        if gs is None:
+            from .errors import ProjectError, unknown_name
+
+            raise ProjectError(f"mapping[{k}].source: " + unknown_name("group", mp.source, style.groups, "the style"))
+        for i, tname in enumerate(mp.target):
+            links.append(_link(style, gs, groups[tname], tgt, tmap, mp, mp.phase_of(i), solve_spec, height))
+    constraints: list[Constraint] = [c for lk in links for c in ([lk.position] if lk.position else []) + lk.angles]
+    problem = Problem(target_motion, constraints, stiffness, locked)
+    feet, contacts = _feet(tgt, target_spec.feet)
+    problem.constraints += _foot_constraints(problem, tgt, feet, contacts, solve_spec, height)
+    return Setup(problem, tgt, links, feet, contacts, tmap, groups)
+
+
+def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
+          phase_s: float, solve_spec: Any, height: float) -> GroupLink:
+    sk = tgt.motion.skeleton
+    nf = tgt.motion.num_frames
+    src_frames = tmap(tgt.motion.times + phase_s) * style.fps
+    reflect = mirror_matrix(style.lateral_axis) if mp.mirror else None
+    link = GroupLink(gs.name, g.name, g, np.eye(3))
+    rv_t = tgt.rv(g.base, g.lead) if g.has_rv else None
+    if gs.position is not None:
+        if rv_t is None:
+            raise SolveError(f"target group {g.name!r} needs two joints to take the positional feature of {gs.name!r}")
+        src_mean = gs.position.rest_direction if mp.align == "rest" else gs.position.mean_neutral
+        tgt_mean = rest_rv_direction(sk, g.base, g.lead) if mp.align == "rest" else mean_direction(rv_t)
+        link.alignment = alignment(src_mean, tgt_mean, tuple(mp.rotate), reflect)
+        link.position = _position_constraint(gs, g, tgt, rv_t, link.alignment, src_frames, mp, solve_spec, height)
+        link.source_rv_styled = unit(sample_rows(gs.position.direction, src_frames))
+        link.source_rv_neutral = unit(sample_rows(gs.position.neutral_direction, src_frames))
+    elif reflect is not None:
+        link.alignment = reflect
+    if gs.amplitude is not None:
+        link.requested_ratio = gs.amplitude.ratio
+        link.angles = _angle_constraints(gs, g, tgt, link.alignment, nf)
+    return link
+
+
+def _position_constraint(gs: GroupStyle, g: Group, tgt: Character, rv_t: np.ndarray, m: np.ndarray,
+                         src_frames: np.ndarray, mp: Any, solve_spec: Any, height: float) -> RelativePosition:
+    pos = gs.position
+    d_src = unit(sample_rows(pos.direction, src_frames))
+    if mp.mode == "delta":
+        d_neu = unit(sample_rows(pos.neutral_direction, src_frames))
+        style_rot = quat.between(d_neu, d_src)
+        d_tgt = unit(rv_t)
+        d = (m @ quat.rotate(style_rot, (np.linalg.inv(m) @ d_tgt.T).T).T).T
+    else:
+        d = (m @ d_src.T).T
+    length = np.linalg.norm(rv_t, axis=-1) * sample_rows(pos.length_ratio, src_frames)
+    reach = _reach(tgt.motion.skeleton, g.base, g.lead)
+    length = np.minimum(length, 0.995 * reach)
+    target_world = quat.rotate(tgt.rot_heading, length[:, None] * unit(d))
+    rv_len = float(np.linalg.norm(rv_t, axis=-1).mean())
+    active = _window_mask(tgt.motion, g.window_s) if g.window_s else np.ones(len(rv_t), bool)
+    return RelativePosition(
+        name=f"{gs.name}->{g.name} position", active=active, weight=mp.weight, rows=3,
+        row_scale=1.0 / height, tol_mean=solve_spec.tolerance * rv_len,
+        tol_max=solve_spec.max_tolerance * rv_len, error_scale=rv_len,
+        lead=g.lead, base=g.base, target_world=target_world)
+
+
+def _reach(sk, base: int, lead: int) -> float:
+    path = sk.path(base, lead)
+    return float(sum(np.linalg.norm(sk.offsets[j]) for j in path[1:] if sk.parents[j] in path))
+
+
+def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, nf: int) -> list[JointAngle]:
+    amp = gs.amplitude
+    sk = tgt.motion.skeleton
+    rot = tgt.motion.rot_local
+    # Axes are pseudo-vectors: a mirror flips their sense.
+    ref_axis = np.linalg.det(m) * (m @ amp.axis_heading)
+    out = []
+    for j in g.joints:
+        if j == 0 or j == tgt.root:
+            continue
+        ref = mean_rotation(rot[:, j])
+        axis = dominant_axis(quat.to_rotvec(quat.mul(quat.inv(ref), rot[:, j])))
+        frame = quat.mul(tgt.rot_world[:, sk.parents[j]], ref)
+        if axis_in_heading(frame, tgt.rot_heading, axis) @ ref_axis < 0:
+            axis = -axis
+        angle = joint_angle(rot[:, j], ref, axis)
+        span, mid = range_and_midpoint(angle, tgt.motion.fps, 0.05)
+        if span < MIN_RANGE_RAD:
+            continue  # a joint that does not swing has no amplitude to scale
+        target = mid + amp.ratio * (angle - mid) + amp.offset_relative * span
+        out.append(JointAngle(
+            name=f"{gs.name}->{g.name} angle {sk.names[j]}", active=np.ones(nf, bool), rows=1,
+            tol_mean=0.03 * span, tol_max=0.1 * span + np.radians(1.0), error_scale=span,
+            joint=int(j), axis_local=axis, ref_rot=ref, target_rad=target))
+    return out
+
+
+def _feet(tgt: Character, feet_spec: Any) -> tuple[list[int], np.ndarray]:
+    sk = tgt.motion.skeleton
+    if feet_spec == "none":
+        feet = []
+    elif feet_spec == "auto":
+        feet = find_feet_in_motion(tgt.motion)
+    else:
+        feet = [sk.index(n, where="target.feet") for n in feet_spec]
+    if not feet:
+        return [], np.zeros((tgt.motion.num_frames, 0), dtype=bool)
+    return feet, detect_contacts(tgt.pos_world, feet, tgt.motion.fps)
+
+
+def _foot_constraints(problem: Problem, tgt: Character, feet: list[int], contacts: np.ndarray,
+                      solve_spec: Any, height: float) -> list[Constraint]:
+    """Feet held during their contacts, where the other constraints could move them at all."""
+    if not feet:
+        return []
+    moving = set(problem.var_joints.tolist())
+    held = contact_targets(tgt.pos_world, feet, contacts)
+    out: list[Constraint] = []
+    sk = tgt.motion.skeleton
+    for k, f in enumerate(feet):
+        if not moving.intersection(sk.chain_to_root(f)[1:]) or not contacts[:, k].any():
+            continue
+        out.append(WorldPosition(
+            name=f"foot {sk.names[f]}", active=contacts[:, k].copy(), rows=3, row_scale=1.0 / height,
+            tol_mean=0.005 * height, tol_max=0.02 * height, error_scale=height,
+            joint=int(f), target_world=held[:, k]))
+    return out
+
+
+def transfer(setup: Setup, solve_spec: Any, progress=None) -> SolveResult:
+    """§5.3: solve the built problem."""
+    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations)
+    return solve(setup.problem, opts, progress=progress)
+
