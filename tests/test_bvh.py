@@ -169,6 +169,14 @@ def test_extra_closing_brace():
     assert "unbalanced braces" in err.detail
 
 
+@pytest.mark.parametrize("value", ["-3", "2.5", "many", "inf"])
+def test_bad_frames_count(value):
+    """A negative, fractional or non-numeric Frames count is rejected on its line."""
+    text = GOOD.replace("Frames: 2", f"Frames: {value}")
+    err = broken(text, line_of(text, "Frames:"))
+    assert "Frames" in err.detail
+
+
 def test_frames_zero():
     """Frames: 0 is an error: a motion needs frames."""
     text = GOOD.replace("Frames: 2", "Frames: 0")
@@ -449,12 +457,12 @@ def test_unedited_file_rewrites_same_channel_values(path):
 
 
 def test_read_speed_largest_bandai_clip():
-    """The largest Bandai clip (2.4 MB) reads well under a second."""
+    """The largest Bandai clip (2.4 MB) reads well under a second of CPU time."""
     path = shared_path("bandai", "dataset-1_dance-short_normal_001.bvh")
     read_bvh(path)  # warm caches
-    start = time.perf_counter()
+    start = time.process_time()  # CPU time: robust to other processes sharing the machine
     m = read_bvh(path)
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     assert m.num_frames == 1901
     assert elapsed < 0.5, f"{elapsed:.3f} s"
 
@@ -534,6 +542,27 @@ def test_layout_kept_when_it_can_express_the_motion():
     back = parse_bvh(format_bvh(m.with_rotations(rot)))
     assert back.skeleton.channels == chans
     np.testing.assert_allclose(back.rot_local[:, 1], rot[:, 1], atol=1e-8)
+
+
+def test_static_motion_without_channels_is_readable():
+    """A rest pose on a skeleton with no channels at all still writes a file that reads back."""
+    sk = chain_skeleton(channels=((), (), ()))
+    m = Motion(sk, 30.0, np.zeros((2, 3)), quat.identity((2, 3)))
+    back = parse_bvh(format_bvh(m))
+    assert back.num_frames == 2
+    np.testing.assert_allclose(world(back)[0], world(m)[0], atol=1e-12)
+
+
+def test_non_depth_first_skeleton_writes_in_file_order():
+    """Joints indexed breadth-first are written depth-first and keep their world positions."""
+    sk = Skeleton(names=("root", "a", "b", "a2", "b2"), parents=np.array([-1, 0, 0, 1, 2]),
+                  offsets=np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 2, 0]], float))
+    rng = np.random.default_rng(3)
+    m = Motion(sk, 30.0, rng.normal(size=(4, 3)), quat.normalize(rng.normal(size=(4, 5, 4))))
+    back = parse_bvh(format_bvh(m))
+    assert back.skeleton.names == ("root", "a", "a2", "b", "b2")
+    idx = [sk.index(n) for n in back.skeleton.names]
+    np.testing.assert_allclose(world(back)[0], world(m)[0][:, idx], atol=1e-7)
 
 
 def test_written_euler_curves_are_continuous():

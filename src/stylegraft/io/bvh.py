@@ -355,7 +355,8 @@ def _declared_frames(text: bytes, line: int, source: object) -> int:
     m = _FRAMES.fullmatch(text)
     value = _meta_float(m, text, line, source)
     if value != int(value) or value < 0:
-        raise FormatError(source, f"Frames: {value:g} is not a whole number of frames", line=line)
+        raise FormatError(source, f"Frames: {value:g} must be a whole number of frames (1 or more)",
+                          line=line)
     if value == 0:
         raise FormatError(source, "Frames: 0 — the file has no frames; a BVH needs at least one",
                           line=line)
@@ -537,8 +538,6 @@ def format_bvh(motion: Motion, target: str | os.PathLike = "<bvh>") -> str:
     lines = ["HIERARCHY", *_hierarchy_lines(skeleton, layout), "MOTION",
              f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.9g}"]
     header = "\n".join(lines) + "\n"
-    if values.shape[1] == 0:
-        return header + "\n" * motion.num_frames
     row = " ".join(["%.9g"] * values.shape[1]) + "\n"
     return header + (row * len(values)) % tuple((values + 0.0).ravel().tolist())
 
@@ -577,6 +576,8 @@ def _write_layout(motion: Motion, trans: np.ndarray, target: object) -> list[tup
         moved = np.abs(trans[:, j] - sk.offsets[j]).max(axis=0) > tol_pos
         missing_pos = [c for c, m in zip(POSITION_CHANNELS, moved) if m and c not in chans]
         layout.append(chans + tuple(missing_pos) + _missing_rotations(motion.rot_local[:, j], chans))
+    if not any(layout):  # a file needs at least one channel per frame line to be readable
+        layout[0] = ("Zrotation", "Xrotation", "Yrotation")
     return layout
 
 
