@@ -32,7 +32,10 @@ Reader choices (forgiving about layout, strict about data)
 
 Writer choices
     * Keeps joint names, hierarchy, channel layout (order and count per joint), Euler orders,
-      End Site offsets and the frame time; numbers are written with ``%.9g``.
+      End Site offsets and the frame time. Numbers are written with ``%.12g``: values that came
+      from a file print as short as they were read (the Bandai clips rewrite to the same size),
+      and unwrapped angles of several turns keep sub-micro-degree precision (``%.9g`` left
+      1.5e-8 x height of error on walk_proud, ``%.12g`` leaves 2e-15).
     * A layout that cannot express the motion is widened, never silently lossy: a joint whose
       translation differs from its OFFSET in an unanimated component gains that position
       channel; a joint with fewer than three rotation channels that is rotated about another
@@ -66,6 +69,7 @@ __all__ = ["format_bvh", "parse_bvh", "read_bvh", "write_bvh"]
 _CHANNELS = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 MAX_ABS_VALUE = 1e12
+NUMBER_FORMAT = "%.12g"  # short for values read from a file, precise for unwrapped angles
 _TOKEN = re.compile(r"[{}]|[^\s{}]+")
 _MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*$", re.MULTILINE | re.IGNORECASE)
 _FRAMES = re.compile(rb"frames\s*:?\s*(\S+)", re.IGNORECASE)
@@ -536,9 +540,9 @@ def format_bvh(motion: Motion, target: str | os.PathLike = "<bvh>") -> str:
     layout = _write_layout(motion, trans, target)
     values = _channel_values(motion, trans, layout, order)
     lines = ["HIERARCHY", *_hierarchy_lines(skeleton, layout), "MOTION",
-             f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps:.9g}"]
+             f"Frames: {motion.num_frames}", "Frame Time: " + NUMBER_FORMAT % (1.0 / motion.fps)]
     header = "\n".join(lines) + "\n"
-    row = " ".join(["%.9g"] * values.shape[1]) + "\n"
+    row = " ".join([NUMBER_FORMAT] * values.shape[1]) + "\n"
     return header + (row * len(values)) % tuple((values + 0.0).ravel().tolist())
 
 
@@ -687,4 +691,4 @@ def _site_lines(offset: np.ndarray, ind: str) -> list[str]:
 
 
 def _vec(v: np.ndarray) -> str:
-    return " ".join(f"{x + 0.0:.9g}" for x in v)
+    return " ".join(NUMBER_FORMAT % (x + 0.0) for x in v)
