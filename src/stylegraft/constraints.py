@@ -56,6 +56,11 @@ class Constraint:
     tol_mean: float = np.inf
     tol_max: float = np.inf
     error_scale: float = 1.0  # errors are reported relative to this (e.g. the RV length)
+    movers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # joints it may rotate
+
+    def column_mask(self, state: SolveState) -> np.ndarray:
+        """[K] which of the solver's variable joints this constraint may use."""
+        return np.isin(state.var_joints, self.movers)
 
     def residual(self, state: SolveState) -> np.ndarray:
         raise NotImplementedError
@@ -70,18 +75,50 @@ class Constraint:
 
 @dataclass(eq=False)
 class RelativePosition(Constraint):
-    """§5.1: the leading joint at ``target_world(t)`` relative to the base joint."""
+    """§5.1: the leading joint at ``target_world(t)`` relative to the base joint.
+
+    ``length_weight < 1`` softens the part of the residual along the target direction: the RV's
+    direction (the paper's rotation alpha(t)) is then held firmly and its length only loosely,
+    which is what a group whose joint angles are also set by an amplitude feature needs (the
+    scaled angles fix how far the chain is folded, hence its length). ``error`` then measures
+    the direction error (the residual across the target direction).
+    """
 
     lead: int = 0
     base: int = 0
     target_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # [F, 3]
+    length_weight: float = 1.0
+
+    def _split(self, state: SolveState) -> np.ndarray:
+        """[f, 3, 3] residual weighting: across the target direction 1, along it sqrt(length_weight)."""
+        d = self.target_world[state.frames]
+        d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+        along = d[:, :, None] * d[:, None, :]
+        return np.eye(3) - (1.0 - np.sqrt(self.length_weight)) * along
 
     def residual(self, state: SolveState) -> np.ndarray:
         rv = state.pos_world[:, self.lead] - state.pos_world[:, self.base]
-        return self.target_world[state.frames] - rv
+        r = self.target_world[state.frames] - rv
+        return r if self.length_weight == 1.0 else np.einsum("fij,fj->fi", self._split(state), r)
 
     def jacobian(self, state: SolveState) -> np.ndarray:
-        return point_jacobian(state, self.lead) - point_jacobian(state, self.base)
+        jac = point_jacobian(state, self.lead) - point_jacobian(state, self.base)
+        jac = jac * self.column_mask(state)[None, None, :, None]
+        return jac if self.length_weight == 1.0 else np.einsum("fij,fjkl->fikl", self._split(state), jac)
+
+    def error(self, state: SolveState) -> np.ndarray:
+        rv = state.pos_world[:, self.lead] - state.pos_world[:, self.base]
+        r = self.target_world[state.frames] - rv
+        if self.length_weight < 1.0:
+            d = self.target_world[state.frames]
+            d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+            r = r - np.sum(r * d, axis=-1, keepdims=True) * d
+        return np.linalg.norm(r, axis=-1)
+
+    def length_error(self, state: SolveState) -> np.ndarray:
+        """[f] difference between the reached and the requested RV length."""
+        rv = state.pos_world[:, self.lead] - state.pos_world[:, self.base]
+        return np.abs(np.linalg.norm(rv, axis=-1) - np.linalg.norm(self.target_world[state.frames], axis=-1))
 
 
 @dataclass(eq=False)
@@ -95,7 +132,7 @@ class WorldPosition(Constraint):
         return np.nan_to_num(self.target_world[state.frames] - state.pos_world[:, self.joint])
 
     def jacobian(self, state: SolveState) -> np.ndarray:
-        return point_jacobian(state, self.joint)
+        return point_jacobian(state, self.joint) * self.column_mask(state)[None, None, :, None]
 
 
 @dataclass(eq=False)

@@ -539,6 +539,11 @@ class SolveSpec(_Spec):
         description="locked: the root keeps its motion; rotate: the solver may rotate the root",
     )
     root_stiffness: float = Field(default=10.0, gt=0, description="stiffness of the root when free")
+    scope: Literal["group", "body"] = Field(
+        default="group",
+        description="group: a positional constraint bends only its RV's own joints (base to lead); "
+        "body: every ancestor of the lead may move, weighted by stiffness (the paper's full body)",
+    )
     stiffness_outside: float = Field(
         default=10.0, gt=0, description="stiffness of joints that are in no target group"
     )

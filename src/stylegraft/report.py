@@ -84,6 +84,8 @@ def _link_report(lk: GroupLink, tgt: Character, out: Character, state: SolveStat
             "mean": float(err.mean()), "max": float(err.max()),
             "mean_rel": float(err.mean() / c.error_scale), "max_rel": float(err.max() / c.error_scale),
             "rv_length": c.error_scale,
+            "length_error_mean_rel": float(c.length_error(state)[c.active].mean() / c.error_scale),
+            "direction_only": c.length_weight < 1.0,
             "angle_correlation": metrics.correlation(metrics.rv_angle_from_start(rv_out),
                                                      metrics.rv_angle_from_start(src_s)),
             "posture_shift_source_deg": metrics.angle_between_deg(mean_direction(src_s), mean_direction(src_n)),

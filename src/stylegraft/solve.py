@@ -46,17 +46,11 @@ class Problem:
 
     @property
     def var_joints(self) -> np.ndarray:
-        """Unlocked joints that can move a constrained point or angle."""
-        sk = self.motion.skeleton
-        needed = np.zeros(sk.num_joints, dtype=bool)
+        """Unlocked joints that some constraint may rotate."""
+        needed = np.zeros(self.motion.skeleton.num_joints, dtype=bool)
         for c in self.constraints:
-            for j in _touched_joints(c):
-                needed[sk.chain_to_root(j)] = True
+            needed[c.movers] = True
         return np.nonzero(needed & ~self.locked)[0]
-
-
-def _touched_joints(c: Constraint) -> list[int]:
-    return [getattr(c, a) for a in ("lead", "base", "joint") if hasattr(c, a)]
 
 
 @dataclass

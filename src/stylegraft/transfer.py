@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 from . import quat, timing
 from .constraints import Constraint, JointAngle, RelativePosition, WorldPosition
-from .contacts import contact_targets, detect_contacts, find_feet_in_motion
+from .contacts import contact_targets, detect_contacts, find_feet_in_motion, is_in_place
 from .errors import SolveError
 from .features import (
     MIN_RANGE_RAD,
@@ -223,11 +224,35 @@ def build_problem(style: Style, target_motion: Motion, target_spec: Any, mapping
     return Setup(problem, tgt, links, feet, contacts, tmap, groups)
 
 
+LENGTH_WEIGHT_WITH_AMPLITUDE = 0.05  # see RelativePosition: amplitude angles decide the fold
+LOOP_BRIDGE_S = 0.25  # half-width of the blend across the seam where a cyclic source loops
+
+
+def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray, fps: float) -> np.ndarray:
+    """Source feature rows at target times through the time map, seams bridged.
+
+    Where a cyclic source wraps from its end back to its start the two sides do not meet (no
+    captured clip is a perfect loop); the rows within ``LOOP_BRIDGE_S`` of each seam are replaced
+    by a linear blend between the rows just outside it, so features stay continuous.
+    """
+    rows = sample_rows(values, tmap(times_s) * fps)
+    if not tmap.cyclic:
+        return rows
+    loop = np.floor(tmap.unwrapped(times_s) / tmap.source_duration)
+    seams = np.nonzero(np.diff(loop) != 0)[0] + 1
+    half = max(1, int(round(LOOP_BRIDGE_S * fps)))
+    for seam in seams:
+        a, b = max(0, seam - half), min(len(rows) - 1, seam + half)
+        w = np.linspace(0.0, 1.0, b - a + 1).reshape((-1,) + (1,) * (rows.ndim - 1))
+        rows[a : b + 1] = (1 - w) * rows[a] + w * rows[b]
+    return rows
+
+
 def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
           phase_s: float, solve_spec: Any, height: float) -> GroupLink:
     sk = tgt.motion.skeleton
     nf = tgt.motion.num_frames
-    src_frames = tmap(tgt.motion.times + phase_s) * style.fps
+    times = tgt.motion.times + phase_s
     reflect = mirror_matrix(style.lateral_axis) if mp.mirror else None
     link = GroupLink(gs.name, g.name, g, np.eye(3))
     rv_t = tgt.rv(g.base, g.lead) if g.has_rv else None
@@ -237,9 +262,11 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
         src_mean = gs.position.rest_direction if mp.align == "rest" else gs.position.mean_neutral
         tgt_mean = rest_rv_direction(sk, g.base, g.lead) if mp.align == "rest" else mean_direction(rv_t)
         link.alignment = alignment(src_mean, tgt_mean, tuple(mp.rotate), reflect)
-        link.position = _position_constraint(gs, g, tgt, rv_t, link.alignment, src_frames, mp, solve_spec, height)
-        link.source_rv_styled = unit(sample_rows(gs.position.direction, src_frames))
-        link.source_rv_neutral = unit(sample_rows(gs.position.neutral_direction, src_frames))
+        link.source_rv_styled = unit(sample_source(gs.position.direction, tmap, times, style.fps))
+        link.source_rv_neutral = unit(sample_source(gs.position.neutral_direction, tmap, times, style.fps))
+        ratio = sample_source(gs.position.length_ratio, tmap, times, style.fps)
+        link.position = _position_constraint(link, rv_t, ratio, tgt, mp, solve_spec,
+                                             with_amplitude=gs.amplitude is not None)
     elif reflect is not None:
         link.alignment = reflect
     if gs.amplitude is not None:
@@ -248,33 +275,44 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
     return link
 
 
-def _position_constraint(gs: GroupStyle, g: Group, tgt: Character, rv_t: np.ndarray, m: np.ndarray,
-                         src_frames: np.ndarray, mp: Any, solve_spec: Any, height: float) -> RelativePosition:
-    pos = gs.position
-    d_src = unit(sample_rows(pos.direction, src_frames))
+def _position_constraint(link: GroupLink, rv_t: np.ndarray, length_ratio: np.ndarray, tgt: Character,
+                         mp: Any, solve_spec: Any, with_amplitude: bool) -> RelativePosition:
+    """§5.1: p(t) from the aligned source RV direction, the target RV length and the stretch."""
+    g, m = link.group, link.alignment
+    d_src = link.source_rv_styled
     if mp.mode == "delta":
-        d_neu = unit(sample_rows(pos.neutral_direction, src_frames))
-        style_rot = quat.between(d_neu, d_src)
-        d_tgt = unit(rv_t)
-        d = (m @ quat.rotate(style_rot, (np.linalg.inv(m) @ d_tgt.T).T).T).T
+        style_rot = quat.between(link.source_rv_neutral, d_src)
+        d = (m @ quat.rotate(style_rot, (np.linalg.inv(m) @ unit(rv_t).T).T).T).T
     else:
         d = (m @ d_src.T).T
-    length = np.linalg.norm(rv_t, axis=-1) * sample_rows(pos.length_ratio, src_frames)
-    reach = _reach(tgt.motion.skeleton, g.base, g.lead)
-    length = np.minimum(length, 0.995 * reach)
+    length = np.minimum(np.linalg.norm(rv_t, axis=-1) * length_ratio, 0.995 * _reach(tgt.motion.skeleton, g.base, g.lead))
     target_world = quat.rotate(tgt.rot_heading, length[:, None] * unit(d))
     rv_len = float(np.linalg.norm(rv_t, axis=-1).mean())
     active = _window_mask(tgt.motion, g.window_s) if g.window_s else np.ones(len(rv_t), bool)
     return RelativePosition(
-        name=f"{gs.name}->{g.name} position", active=active, weight=mp.weight, rows=3,
-        row_scale=1.0 / height, tol_mean=solve_spec.tolerance * rv_len,
+        name=f"{link.source}->{g.name} position", active=active, weight=mp.weight, rows=3,
+        row_scale=1.0 / rv_len, tol_mean=solve_spec.tolerance * rv_len,
         tol_max=solve_spec.max_tolerance * rv_len, error_scale=rv_len,
-        lead=g.lead, base=g.base, target_world=target_world)
+        lead=g.lead, base=g.base, target_world=target_world,
+        length_weight=LENGTH_WEIGHT_WITH_AMPLITUDE if with_amplitude else 1.0,
+        movers=_movers(tgt.motion.skeleton, g.base, g.lead, solve_spec.scope))
+
+
+def _movers(sk, base: int, lead: int, scope: str) -> np.ndarray:
+    """Joints a positional constraint may rotate: the RV's own path from base to lead
+    (``scope: group``), or every ancestor of the lead (``scope: body``, the paper's full body)."""
+    if scope == "body":
+        return np.array(sk.chain_to_root(lead)[1:])
+    path = sk.path(base, lead)
+    return np.array([j for j in path[:-1] if sk.is_ancestor(j, lead)])
 
 
 def _reach(sk, base: int, lead: int) -> float:
     path = sk.path(base, lead)
     return float(sum(np.linalg.norm(sk.offsets[j]) for j in path[1:] if sk.parents[j] in path))
+
+
+ANGLE_WEIGHT = 0.3
 
 
 def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, nf: int) -> list[JointAngle]:
@@ -299,8 +337,9 @@ def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, 
         target = mid + amp.ratio * (angle - mid) + amp.offset_relative * span
         out.append(JointAngle(
             name=f"{gs.name}->{g.name} angle {sk.names[j]}", active=np.ones(nf, bool), rows=1,
+            weight=ANGLE_WEIGHT,
             tol_mean=0.03 * span, tol_max=0.1 * span + np.radians(1.0), error_scale=span,
-            joint=int(j), axis_local=axis, ref_rot=ref, target_rad=target))
+            joint=int(j), axis_local=axis, ref_rot=ref, target_rad=target, movers=np.array([j])))
     return out
 
 
@@ -317,27 +356,54 @@ def _feet(tgt: Character, feet_spec: Any) -> tuple[list[int], np.ndarray]:
     return feet, detect_contacts(tgt.pos_world, feet, tgt.motion.fps)
 
 
+FOOT_BLEND_S = 0.2  # seconds over which a planted foot's correction fades into its swing
+
+
+def foot_paths(pos_world: np.ndarray, feet: list[int], contacts: np.ndarray, fps: float,
+               in_place: bool) -> np.ndarray:
+    """[F, nf, 3] where each foot must be: planted during contacts, its own path in between.
+
+    The planting correction (planted minus original position) fades out linearly over
+    ``FOOT_BLEND_S`` around each contact, so the constraint is continuous in time: constraining
+    feet only at contact frames makes the legs snap at every lift-off.
+    """
+    original = pos_world[:, feet]
+    held = contact_targets(pos_world, feet, contacts, hold_horizontal=not in_place)
+    correction = np.nan_to_num(held - original)
+    ramp = max(1.0, FOOT_BLEND_S * fps)
+    for k in range(len(feet)):
+        if not contacts[:, k].any():
+            continue
+        dist, (nearest,) = distance_transform_edt(~contacts[:, k], return_indices=True)
+        weight = np.clip(1.0 - dist / ramp, 0.0, 1.0)[:, None]
+        correction[:, k] = correction[nearest, k] * weight
+    return original + correction
+
+
 def _foot_constraints(problem: Problem, tgt: Character, feet: list[int], contacts: np.ndarray,
                       solve_spec: Any, height: float) -> list[Constraint]:
-    """Feet held during their contacts, where the other constraints could move them at all."""
+    """Feet kept on their planted paths wherever the other constraints could move them."""
     if not feet:
         return []
     moving = set(problem.var_joints.tolist())
-    held = contact_targets(tgt.pos_world, feet, contacts)
+    paths = foot_paths(tgt.pos_world, feet, contacts, tgt.motion.fps, is_in_place(tgt.pos_world, feet))
     out: list[Constraint] = []
     sk = tgt.motion.skeleton
+    nf = tgt.motion.num_frames
     for k, f in enumerate(feet):
-        if not moving.intersection(sk.chain_to_root(f)[1:]) or not contacts[:, k].any():
+        if not moving.intersection(sk.chain_to_root(f)[1:]):
             continue
+        leg = float(np.linalg.norm(tgt.pos_world[:, f] - tgt.pos_world[:, tgt.root], axis=-1).mean())
         out.append(WorldPosition(
-            name=f"foot {sk.names[f]}", active=contacts[:, k].copy(), rows=3, row_scale=1.0 / height,
-            tol_mean=0.005 * height, tol_max=0.02 * height, error_scale=height,
-            joint=int(f), target_world=held[:, k]))
+            name=f"foot {sk.names[f]}", active=np.ones(nf, bool), rows=3, row_scale=1.0 / leg,
+            tol_mean=0.01 * leg, tol_max=0.03 * leg, error_scale=leg,
+            joint=int(f), target_world=paths[:, k], movers=np.array(sk.chain_to_root(f)[1:])))
     return out
 
 
 def transfer(setup: Setup, solve_spec: Any, progress=None) -> SolveResult:
     """§5.3: solve the built problem."""
-    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations)
+    step = 1 if solve_spec.subsample == "auto" else int(solve_spec.subsample)
+    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations, min_spacing=2 * step)
     return solve(setup.problem, opts, progress=progress)
 
