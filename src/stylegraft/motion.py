@@ -104,6 +104,8 @@ class Motion:
 
 def concatenate(motions: list[Motion]) -> Motion:
     """Clips of one skeleton and frame rate, one after the other."""
+    if not motions:
+        raise StylegraftError("cannot concatenate an empty list of motions")
     first = motions[0]
     for m in motions[1:]:
         if m.skeleton.names != first.skeleton.names or m.fps != first.fps:

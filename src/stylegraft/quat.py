@@ -91,7 +91,8 @@ def between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     w = 1.0 + np.sum(u * v, axis=-1, keepdims=True)
     xyz = cross(u, v)
     # Opposite vectors: rotate 180 degrees about any axis orthogonal to u.
-    anti = w[..., 0] < 1e-9
+    # Decide on |u x v| (exact near pi), not on 1 + u.v (which loses half the digits there).
+    anti = (w[..., 0] < 1.0) & (np.linalg.norm(xyz, axis=-1) < 1e-8)
     if np.any(anti):
         ortho = np.cross(u, np.array([1.0, 0.0, 0.0]))
         small = np.linalg.norm(ortho, axis=-1, keepdims=True) < 1e-6
@@ -161,11 +162,12 @@ def to_euler(q: np.ndarray, order: str) -> np.ndarray:
         raise ValueError(f"Euler order {order!r} must name three different axes")
     sign = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
     m = to_matrix(q)
-    sin_mid = np.clip(sign * m[..., i, k], -1.0, 1.0)
-    mid = np.arcsin(sin_mid)
+    # cos(mid) from the two other entries of column k: exact near +-pi/2, where arcsin is not.
+    cos_mid = np.hypot(m[..., j, k], m[..., k, k])
+    mid = np.arctan2(sign * m[..., i, k], cos_mid)
     first = np.arctan2(-sign * m[..., j, k], m[..., k, k])
     last = np.arctan2(-sign * m[..., i, j], m[..., i, i])
-    locked = np.abs(sin_mid) > 1 - 1e-12
+    locked = cos_mid < 1e-8
     # At gimbal lock first and last share one axis; put it all in the first angle.
     first_locked = np.arctan2(sign * m[..., k, j], m[..., j, j])
     first = np.where(locked, first_locked, first)

@@ -37,8 +37,10 @@ class Skeleton:
 
     def __post_init__(self) -> None:
         parents = np.asarray(self.parents, dtype=np.int64)
-        offsets = np.asarray(self.offsets, dtype=np.float64).reshape(-1, 3)
         n = len(self.names)
+        offsets = np.asarray(self.offsets, dtype=np.float64)
+        if offsets.ndim == 1 and offsets.size == 3 * n:  # a flat x, y, z, x, y, z... list
+            offsets = offsets.reshape(n, 3)
         object.__setattr__(self, "names", tuple(self.names))
         object.__setattr__(self, "parents", parents)
         object.__setattr__(self, "offsets", offsets)
@@ -61,9 +63,12 @@ class Skeleton:
             raise SkeletonError(f"{n} joints but {len(channels)} channel layouts")
         object.__setattr__(self, "channels", channels)
         esp = np.asarray(self.end_site_parents, dtype=np.int64).reshape(-1)
-        eso = np.asarray(self.end_site_offsets, dtype=np.float64).reshape(-1, 3)
-        if len(esp) != len(eso) or np.any((esp < 0) | (esp >= n)):
+        eso = np.asarray(self.end_site_offsets, dtype=np.float64)
+        if eso.size != 3 * len(esp) or np.any((esp < 0) | (esp >= n)):
             raise SkeletonError("end sites need one valid parent joint each")
+        eso = eso.reshape(-1, 3)
+        if not np.all(np.isfinite(eso)):
+            raise SkeletonError("end site offsets must be finite numbers")
         object.__setattr__(self, "end_site_parents", esp)
         object.__setattr__(self, "end_site_offsets", eso)
 
