@@ -200,6 +200,53 @@ def transfer_cmd(
 
 
 @app.command()
+def demo(
+    output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the results.")] = Path("stylegraft-demo"),
+    only: Annotated[list[str] | None, typer.Option("--only", help="Run only these examples (repeatable).")] = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Run the paper's examples on bundled data: sad dragon, angry T-Rex, proud three-headed
+    creature, tired snake, angry human, spider and sad Fox."""
+    from .demo import EXAMPLES
+
+    names = list(only) if only else None
+    total = len(names) if names else len(EXAMPLES)
+    if quiet or as_json:
+        rows = pipeline.run_demo(output, names)
+    else:
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), console=err, transient=True) as bar:
+            task = bar.add_task("demo", total=total)
+            seen: list[str] = []
+
+            def step(name: str) -> None:
+                if seen:
+                    bar.advance(task)
+                seen.append(name)
+                bar.update(task, description=f"demo: {name}")
+
+            rows = pipeline.run_demo(output, names, on_example=step)
+    if as_json:
+        _print_json(rows)
+        return
+    if quiet:
+        return
+    table = Table("example", "joints", "frames", "groups", "group joints", "seconds",
+                  "pos err mean", "pos err max", "amp err", "jitter", "feet slide",
+                  title=f"stylegraft demo → {output}")
+    for r in rows:
+        table.add_row(r["example"], str(r["joints"]), str(r["frames"]), str(r["groups"]),
+                      str(r["group_joints"]), f"{r['seconds']:.2f}", f"{r['mean_error']:.2%}",
+                      f"{r['max_error']:.2%}", f"{r['amplitude_error']:.1%}", f"×{r['jitter_ratio']:.2f}",
+                      f"{r['foot_sliding_before']:.2f}→{r['foot_sliding_after']:.2f}")
+    out.print(table)
+    for r in rows:
+        for u in r["unreached"]:
+            err.print(f"[yellow]{r['example']}: not reached:[/] {u} (see its .report.json)")
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON Schema of the project file."""
     _print_json(project_json_schema())

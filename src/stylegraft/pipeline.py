@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .errors import ProjectError
+from .errors import ProjectError, unknown_name
 from .features import Style
 from .io import atomic_write, load_motion, save_motion
 from .motion import Motion
@@ -181,3 +181,34 @@ def extract_to_file(project: Project, output: str | os.PathLike) -> Style:
     style = extract_project_style(project)
     save_style(style, output)
     return style
+
+
+def demo_row(name: str, run: RunResult, seconds: float) -> dict[str, Any]:
+    """One line of the demo table: the paper's Table 1 columns plus the quality numbers."""
+    t, o = run.report["target"], run.report["overall"]
+    return {"example": name, "joints": t["joints"], "frames": t["frames"], "groups": t["groups"],
+            "group_joints": t["group_joints"], "seconds": seconds,
+            "mean_error": o["positional_error_mean_rel"], "max_error": o["positional_error_max_rel"],
+            "amplitude_error": o["amplitude_ratio_error_rel"], "jitter_ratio": o["jitter_ratio"],
+            "foot_sliding_before": o["foot_sliding_before"], "foot_sliding_after": o["foot_sliding_after"],
+            "unreached": [u["constraint"] for u in run.report["unreached"]],
+            "outputs": [str(p) for p in run.outputs]}
+
+
+def run_demo(folder: str | os.PathLike, names: list[str] | None = None,
+             on_example: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
+    """``stylegraft demo``: every example of the paper on bundled data, written to ``folder``."""
+    from .demo import EXAMPLES, example_projects
+
+    known = [e.name for e in EXAMPLES]
+    for n in names or []:
+        if n not in known:
+            raise ProjectError(unknown_name("demo example", n, known))
+    rows = []
+    for ex, project in example_projects(Path(folder), names):
+        if on_example:
+            on_example(ex.name)
+        t0 = time.perf_counter()
+        run = run_project(project)
+        rows.append(demo_row(ex.name, run, time.perf_counter() - t0))
+    return rows

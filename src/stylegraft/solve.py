@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,6 +31,7 @@ from . import quat
 from .constraints import Constraint, SolveState
 from .kinematics import forward_arrays
 from .motion import Motion
+from .skeleton import Skeleton
 
 MAX_STEP_RAD = 0.5  # trust region per Gauss-Newton step and joint
 
@@ -56,7 +57,8 @@ class Problem:
 @dataclass
 class SolveOptions:
     levels: int = 6
-    iterations: int = 4
+    iterations: int = 4  # Gauss-Newton steps at the first level
+    refine_iterations: int = 2  # at later levels, which start from the previous level's result
     coarse_spacing: int = 32  # knot spacing (frames) of the first level
     min_spacing: int = 2  # finest knot spacing: keeps the result as smooth as the input
     damping: float = 1e-6
@@ -90,66 +92,139 @@ def ancestor_matrix(parents: np.ndarray) -> np.ndarray:
     return anc
 
 
-def make_state(problem: Problem, rot_local: np.ndarray, frames: np.ndarray, var: np.ndarray,
-               anc: np.ndarray) -> SolveState:
-    m = problem.motion
-    trans = _translations(m, frames)
-    rot_world, pos_world = forward_arrays(m.skeleton, rot_local, trans)
-    return SolveState(frames, rot_local, rot_world, pos_world, var, anc)
+@dataclass
+class Block:
+    """Constraints that share variable joints; different blocks are independent systems."""
+
+    constraints: list[Constraint]
+    var_joints: np.ndarray  # [K]
+    inv_w: np.ndarray  # [3K]
 
 
-def _translations(m: Motion, frames: np.ndarray) -> np.ndarray:
-    if m.pos_local is None:
-        t = np.broadcast_to(m.skeleton.offsets, (len(frames), m.skeleton.num_joints, 3)).copy()
-    else:
-        t = m.pos_local[frames].copy()
-    t[:, 0] = m.root_pos[frames]
-    return t
+def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: np.ndarray) -> list[Block]:
+    """Split the per-frame system into independent blocks (union-find over shared movers).
+
+    The least-norm system is block diagonal across constraints that share no variable joint,
+    so solving blocks separately is exact and far cheaper than one dense system.
+    """
+    var = set(var_joints.tolist())
+    owner: dict[int, int] = {}
+    parent = list(range(len(constraints)))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, c in enumerate(constraints):
+        for j in c.movers.tolist():
+            if j in var:
+                if j in owner:
+                    parent[find(i)] = find(owner[j])
+                else:
+                    owner[j] = i
+    comps: dict[int, list[int]] = {}
+    for i in range(len(constraints)):
+        comps.setdefault(find(i), []).append(i)
+    blocks = []
+    for members in comps.values():
+        cs = [constraints[i] for i in members]
+        joints = np.array(sorted({j for c in cs for j in c.movers.tolist() if j in var}), dtype=np.int64)
+        if len(joints):
+            blocks.append(Block(cs, joints, np.repeat(1.0 / stiffness[joints], 3)))
+    return blocks
 
 
-def constraint_errors(problem: Problem, state: SolveState) -> list[np.ndarray]:
+@dataclass
+class Reduced:
+    """The problem on the joints the constraints can see (closed under parents), re-indexed.
+
+    A dragon's wing fingers and toes never enter the solve: forward kinematics, states and
+    increments all live on this sub-skeleton, and only the result is written back.
+    """
+
+    joints: np.ndarray  # [S] full-skeleton indices, ascending
+    skeleton: Skeleton
+    translations: np.ndarray  # [F, S, 3]
+    rot_local: np.ndarray  # [F, S, 4] the reference rotations
+    constraints: list[Constraint]
+    var: np.ndarray  # [K] sub-skeleton indices of the variable joints
+    stiffness: np.ndarray  # [S]
+    ancestors: np.ndarray  # [S, S]
+
+    @classmethod
+    def of(cls, problem: Problem) -> Reduced:
+        sk = problem.motion.skeleton
+        need = np.zeros(sk.num_joints, dtype=bool)
+        for c in problem.constraints:
+            for j in list(c.movers.tolist()) + [getattr(c, a) for a in _JOINT_FIELDS if hasattr(c, a)]:
+                need[sk.chain_to_root(j)] = True
+        joints = np.nonzero(need)[0]
+        remap = -np.ones(sk.num_joints, dtype=np.int64)
+        remap[joints] = np.arange(len(joints))
+        parents = np.where(sk.parents[joints] >= 0, remap[np.maximum(sk.parents[joints], 0)], -1)
+        sub = Skeleton(tuple(sk.names[j] for j in joints), parents, sk.offsets[joints])
+        constraints = [_remapped(c, remap) for c in problem.constraints]
+        var = remap[problem.var_joints]
+        return cls(joints, sub, problem.motion.translations_local()[:, joints],
+                   problem.motion.rot_local[:, joints], constraints, var,
+                   problem.stiffness[joints], ancestor_matrix(parents))
+
+    def state(self, rot_local: np.ndarray, frames: np.ndarray) -> SolveState:
+        rot_world, pos_world = forward_arrays(self.skeleton, rot_local, self.translations[frames])
+        return SolveState(frames, rot_local, rot_world, pos_world, self.var, self.ancestors)
+
+
+_JOINT_FIELDS = ("lead", "base", "joint")
+
+
+def _remapped(c: Constraint, remap: np.ndarray) -> Constraint:
+    fields = {a: int(remap[getattr(c, a)]) for a in _JOINT_FIELDS if hasattr(c, a)}
+    return replace(c, movers=remap[c.movers], **fields)
+
+
+def constraint_errors(constraints: list[Constraint], state: SolveState) -> list[np.ndarray]:
     """Per constraint, its error (own units) at the state's active frames."""
-    return [c.error(state)[c.active[state.frames]] for c in problem.constraints]
+    return [c.error(state)[c.active[state.frames]] for c in constraints]
 
 
-def within_tolerance(problem: Problem, errors: list[np.ndarray]) -> bool:
-    for c, e in zip(problem.constraints, errors):
+def within_tolerance(constraints: list[Constraint], errors: list[np.ndarray]) -> bool:
+    for c, e in zip(constraints, errors):
         if len(e) and (e.mean() > c.tol_mean or e.max() > c.tol_max):
             return False
     return True
 
 
-def _stack_system(problem: Problem, state: SolveState) -> tuple[np.ndarray, np.ndarray]:
-    """Jacobian [f, m, 3K] and residual [f, m] of all constraints (inactive rows zeroed)."""
+def _stack_system(constraints: list[Constraint], state: SolveState) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobian [f, m, 3K] and residual [f, m] of a block (inactive rows zeroed)."""
     jacs, res = [], []
-    for c in problem.constraints:
+    for c in constraints:
         act = c.active[state.frames].astype(float)[:, None]
         scale = c.row_scale * np.sqrt(c.weight)
-        r = c.residual(state) * act * scale
-        j = c.jacobian(state) * (act * scale)[:, :, None, None]
-        res.append(r)
-        jacs.append(j.reshape(len(state.frames), c.rows, -1))
+        res.append(c.residual(state) * act * scale)
+        jac = c.jacobian(state) * (act * scale)[:, :, None, None]
+        jacs.append(jac.reshape(len(state.frames), c.rows, -1))
     return np.concatenate(jacs, axis=1), np.concatenate(res, axis=1)
 
 
-def gauss_newton_step(problem: Problem, state: SolveState, d_local: np.ndarray,
-                      inv_w: np.ndarray, damping: float) -> np.ndarray:
+def gauss_newton_step(block: Block, state: SolveState, d_local: np.ndarray, damping: float) -> np.ndarray:
     """World-frame rotation increments [f, K, 3] towards the least-norm feasible displacement.
 
-    ``d_local [f, K, 3]``: current displacement from the reference (joint-local rotation vectors).
+    ``d_local [f, K, 3]``: the block joints' displacement from the reference (local rotation
+    vectors). Solves ``x = W^-1 J^T (J W^-1 J^T + lambda I)^-1 (e + J d)`` for all frames at once.
     """
-    var = state.var_joints
-    jac, e = _stack_system(problem, state)  # [f, m, 3K], [f, m]
-    d_world = quat.rotate(state.rot_world[:, var], d_local).reshape(len(e), -1)
-    jw = jac * inv_w[None, None, :]
+    jac, e = _stack_system(block.constraints, state)  # [f, m, 3K], [f, m]
+    f = len(e)
+    d_world = quat.rotate(state.rot_world[:, block.var_joints], d_local).reshape(f, -1)
+    jw = jac * block.inv_w
     a = jw @ np.swapaxes(jac, 1, 2)
     diag = np.einsum("fii->fi", a)
-    lam = damping * (diag.mean(axis=1, keepdims=True) + 1e-12)
-    a[:, np.arange(a.shape[1]), np.arange(a.shape[1])] += lam + 1e-12
+    idx = np.arange(a.shape[1])
+    a[:, idx, idx] += damping * (diag.mean(axis=1, keepdims=True) + 1e-12) + 1e-12
     rhs = e + np.einsum("fmn,fn->fm", jac, d_world)
     y = np.linalg.solve(a, rhs[..., None])[..., 0]
-    x = np.einsum("fmn,fm->fn", jw, y)
-    step = (x - d_world).reshape(len(e), len(var), 3)
+    step = (np.einsum("fmn,fm->fn", jw, y) - d_world).reshape(f, -1, 3)
     norm = np.linalg.norm(step, axis=-1, keepdims=True)
     return step * np.minimum(1.0, MAX_STEP_RAD / np.maximum(norm, 1e-12))
 
@@ -182,11 +257,10 @@ def bspline_fit(frames: np.ndarray, values: np.ndarray, num_frames: int, spacing
     return BSpline.design_matrix(np.arange(num_frames, dtype=float), knots, 3) @ coef
 
 
-def sample_frames(num_frames: int, spacing: int, active: np.ndarray) -> np.ndarray:
+def sample_frames(num_frames: int, spacing: int) -> np.ndarray:
     """Frames solved at one level: every ``spacing/2`` frames (and the last one)."""
     step = max(1, spacing // 2)
-    frames = np.unique(np.r_[np.arange(0, num_frames, step), num_frames - 1])
-    return frames
+    return np.unique(np.r_[np.arange(0, num_frames, step), num_frames - 1])
 
 
 def solve(problem: Problem, options: SolveOptions | None = None,
@@ -197,40 +271,43 @@ def solve(problem: Problem, options: SolveOptions | None = None,
     m = problem.motion
     nf = m.num_frames
     var = problem.var_joints
-    anc = ancestor_matrix(m.skeleton.parents)
-    inv_w = np.repeat(1.0 / problem.stiffness[var], 3)
-    rot = m.rot_local.copy()
     result = SolveResult(m)
-    active = np.any([c.active for c in problem.constraints], axis=0) if problem.constraints else np.zeros(nf, bool)
-    if len(var) == 0 or not active.any():
+    if len(var) == 0 or not any(c.active.any() for c in problem.constraints):
         result.converged = True
         return result
+    red = Reduced.of(problem)
+    blocks = partition(red.constraints, red.var, red.stiffness)
+    rot = red.rot_local.copy()
     spacing = max(opts.min_spacing, min(opts.coarse_spacing, nf // 4 or 1))
     for level in range(opts.levels):
         tl = time.perf_counter()
-        frames = sample_frames(nf, spacing, active)
+        frames = sample_frames(nf, spacing)
         cur = rot[frames]
-        for _ in range(opts.iterations):
-            state = make_state(problem, cur, frames, var, anc)
-            d_local = displacement(m.rot_local[frames][:, var], cur[:, var])
-            omega = gauss_newton_step(problem, state, d_local, inv_w, opts.damping)
-            cur = apply_world_increment(cur, state.rot_world, var, omega)
+        ref = red.rot_local[frames]
+        for _ in range(opts.iterations if level == 0 else opts.refine_iterations):
+            state = red.state(cur, frames)
+            for b in blocks:
+                state.var_joints = b.var_joints
+                d_local = displacement(ref[:, b.var_joints], cur[:, b.var_joints])
+                omega = gauss_newton_step(b, state, d_local, opts.damping)
+                cur = apply_world_increment(cur, state.rot_world, b.var_joints, omega)
+        var = red.var
         change = displacement(rot[frames][:, var], cur[:, var]).reshape(len(frames), -1)
         fitted = bspline_fit(frames, change, nf, spacing).reshape(nf, len(var), 3)
         rot[:, var] = quat.normalize(quat.mul(rot[:, var], quat.from_rotvec(fitted)))
-        full = make_state(problem, rot, np.arange(nf), var, anc)
-        errors = constraint_errors(problem, full)
-        rel = np.concatenate([e / c.error_scale for c, e in zip(problem.constraints, errors)] + [np.zeros(1)])
+        errors = constraint_errors(red.constraints, red.state(rot, np.arange(nf)))
+        rel = np.concatenate([e / c.error_scale for c, e in zip(red.constraints, errors)] + [np.zeros(1)])
         result.levels.append(LevelReport(level, spacing, len(frames), float(rel.mean()), float(rel.max()),
                                          time.perf_counter() - tl))
         if progress:
             progress(level + 1, opts.levels)
-        if within_tolerance(problem, errors):
+        if within_tolerance(red.constraints, errors):
             result.converged = True
             break
-        if spacing <= opts.min_spacing:
-            continue
         spacing = max(opts.min_spacing, spacing // 2)
+    full = m.rot_local.copy()
+    full[:, red.joints] = rot
+    rot = full
     result.motion = m.with_rotations(quat.make_continuous(rot))
     result.seconds = time.perf_counter() - t0
     return result
