@@ -25,7 +25,13 @@ from conftest import shared_gltf_files, shared_path
 from stylegraft import kinematics, quat
 from stylegraft.errors import FormatError
 from stylegraft.io import load_motion, save_motion
-from stylegraft.io.gltf import animation_infos, list_animations, read_gltf, write_gltf
+from stylegraft.io.gltf import (
+    animation_infos,
+    list_animations,
+    read_gltf,
+    read_rest_pose,
+    write_gltf,
+)
 from stylegraft.motion import Motion
 from stylegraft.skeleton import Skeleton
 
@@ -261,6 +267,8 @@ def test_creature_rest_pose_matches_reference(path: Path, tmp_path: Path) -> Non
     assert motion.skeleton.names == read_gltf(path).skeleton.names
     worst, size = _max_fk_error(motion, _Reference(static), None, [0])
     assert worst <= 1e-4 * size
+    same = read_rest_pose(path)  # the same pose straight from the animated file
+    assert np.abs(kinematics.positions(same) - kinematics.positions(motion)).max() <= 1e-9 * size
 
 
 def test_fox_skeleton_and_clips() -> None:

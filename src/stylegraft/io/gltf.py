@@ -871,6 +871,17 @@ def read_gltf(
         return _pose_motion(rig, tracks, _frame_times(tracks, rate), rate, name, path)
 
 
+def read_rest_pose(path: str | os.PathLike, fps: float = 24.0) -> Motion:
+    """One frame of the nodes' rest transforms (the bind-time pose), animated or not.
+
+    Unlike :func:`stylegraft.kinematics.rest_positions` (identity rotations) this keeps each
+    node's rest rotation, so it is the pose the asset shows without animation.
+    """
+    path = Path(path)
+    with _guard(path):
+        return _pose_motion(_build_rig(_load(path)), [], np.zeros(1), fps, path.stem, path)
+
+
 def list_animations(path: str | os.PathLike) -> list[str]:
     """Names of the file's animations, in file order (unnamed ones are ``animation<i>``)."""
     path = Path(path)
