@@ -57,6 +57,7 @@ class Constraint:
     tol_max: float = np.inf
     error_scale: float = 1.0  # errors are reported relative to this (e.g. the RV length)
     movers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # joints it may rotate
+    secondary: bool = False  # met only in the null space of the primary (positional) rows
 
     def column_mask(self, state: SolveState) -> np.ndarray:
         """[K] which of the solver's variable joints this constraint may use."""
@@ -78,10 +79,11 @@ class RelativePosition(Constraint):
     """§5.1: the leading joint at ``target_world(t)`` relative to the base joint.
 
     ``length_weight < 1`` softens the part of the residual along the target direction: the RV's
-    direction (the paper's rotation alpha(t)) is then held firmly and its length only loosely,
-    which is what a group whose joint angles are also set by an amplitude feature needs (the
-    scaled angles fix how far the chain is folded, hence its length). ``error`` then measures
-    the direction error (the residual across the target direction).
+    direction (the paper's rotation alpha(t)) is then held firmly and its length (the paper's
+    stretch ratio) only loosely. A target chain often cannot stretch like the source: its base
+    may be the locked root, or amplitude constraints fix how far it is folded. ``error`` then
+    measures the direction error (the residual across the target direction) and
+    ``length_error`` the rest.
     """
 
     lead: int = 0
@@ -144,6 +146,7 @@ class JointAngle(Constraint):
     ref_rot: np.ndarray = field(default_factory=lambda: np.zeros(4))
     target_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [F]
     rows: int = 1
+    secondary: bool = True
 
     def residual(self, state: SolveState) -> np.ndarray:
         angle = joint_angle(state.rot_local[:, self.joint], self.ref_rot, self.axis_local)

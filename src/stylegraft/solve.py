@@ -34,6 +34,7 @@ from .motion import Motion
 from .skeleton import Skeleton
 
 MAX_STEP_RAD = 0.5  # trust region per Gauss-Newton step and joint
+SECONDARY_DAMPING = 1e-3  # secondary (joint-angle) rows often conflict: keep their solve tame
 
 
 @dataclass(eq=False)
@@ -61,7 +62,7 @@ class SolveOptions:
     refine_iterations: int = 2  # at later levels, which start from the previous level's result
     coarse_spacing: int = 32  # knot spacing (frames) of the first level
     min_spacing: int = 2  # finest knot spacing: keeps the result as smooth as the input
-    damping: float = 1e-6
+    damping: float = 1e-3  # relative Levenberg damping: 1e-6 let near-singular chains overshoot
 
 
 @dataclass
@@ -99,15 +100,54 @@ class Block:
     constraints: list[Constraint]
     var_joints: np.ndarray  # [K]
     inv_w: np.ndarray  # [3K]
+    driven: bool = False  # an earlier block moves its points: refresh kinematics first
+
+    @property
+    def primary(self) -> list[Constraint]:
+        return [c for c in self.constraints if not c.secondary]
+
+    @property
+    def secondary(self) -> list[Constraint]:
+        return [c for c in self.constraints if c.secondary]
 
 
-def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: np.ndarray) -> list[Block]:
-    """Split the per-frame system into independent blocks (union-find over shared movers).
+def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: np.ndarray,
+              ancestors: np.ndarray) -> list[Block]:
+    """Split the per-frame system into blocks, ordered so each is solved after those moving it.
 
-    The least-norm system is block diagonal across constraints that share no variable joint,
-    so solving blocks separately is exact and far cheaper than one dense system.
+    Constraints sharing a variable joint form one block (union-find). Block A *drives* block B
+    when one of A's joints is an ancestor of a point B constrains (a torso bend carries the head
+    along); blocks are returned drivers first, and the solver refreshes forward kinematics
+    between them. Blocks that drive each other are merged and their constraints may then use all
+    of the merged joints, so their Jacobians stay exact.
     """
     var = set(var_joints.tolist())
+    groups = _shared_mover_groups(constraints, var)
+    drives = lambda a, b: any(  # noqa: E731
+        ancestors[p, j] for j in _movers(a, var) for c in b for p in _points(c))
+    groups = _merge_cycles(groups, drives)
+    order = _drivers_first(groups, drives)
+    blocks = []
+    for members, merged in order:
+        cs = members
+        joints = np.array(sorted({j for c in cs for j in _movers([c], var)}), dtype=np.int64)
+        if merged:
+            cs = [replace(c, movers=joints) for c in cs]
+        if len(joints):
+            driven = any(drives(b.constraints, cs) for b in blocks)
+            blocks.append(Block(cs, joints, np.repeat(1.0 / stiffness[joints], 3), driven))
+    return blocks
+
+
+def _points(c: Constraint) -> list[int]:
+    return [getattr(c, a) for a in _JOINT_FIELDS if hasattr(c, a)]
+
+
+def _movers(cs: list[Constraint], var: set[int]) -> list[int]:
+    return [j for c in cs for j in c.movers.tolist() if j in var]
+
+
+def _shared_mover_groups(constraints: list[Constraint], var: set[int]) -> list[list[Constraint]]:
     owner: dict[int, int] = {}
     parent = list(range(len(constraints)))
 
@@ -118,22 +158,43 @@ def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: 
         return i
 
     for i, c in enumerate(constraints):
-        for j in c.movers.tolist():
-            if j in var:
-                if j in owner:
-                    parent[find(i)] = find(owner[j])
-                else:
-                    owner[j] = i
-    comps: dict[int, list[int]] = {}
-    for i in range(len(constraints)):
-        comps.setdefault(find(i), []).append(i)
-    blocks = []
-    for members in comps.values():
-        cs = [constraints[i] for i in members]
-        joints = np.array(sorted({j for c in cs for j in c.movers.tolist() if j in var}), dtype=np.int64)
-        if len(joints):
-            blocks.append(Block(cs, joints, np.repeat(1.0 / stiffness[joints], 3)))
-    return blocks
+        for j in _movers([c], var):
+            if j in owner:
+                parent[find(i)] = find(owner[j])
+            else:
+                owner[j] = i
+    comps: dict[int, list[Constraint]] = {}
+    for i, c in enumerate(constraints):
+        comps.setdefault(find(i), []).append(c)
+    return list(comps.values())
+
+
+def _merge_cycles(groups: list[list[Constraint]], drives) -> list[tuple[list[Constraint], bool]]:
+    """Merge groups that drive each other (directly or through others): SCCs of a small graph."""
+    n = len(groups)
+    reach = np.array([[i == k or drives(groups[i], groups[k]) for k in range(n)] for i in range(n)])
+    for k in range(n):  # transitive closure (Floyd-Warshall on booleans)
+        reach |= reach[:, k : k + 1] & reach[k : k + 1, :]
+    merged, seen = [], set()
+    for i in range(n):
+        if i in seen:
+            continue
+        scc = [k for k in range(n) if reach[i, k] and reach[k, i]]
+        seen.update(scc)
+        merged.append(([c for k in scc for c in groups[k]], len(scc) > 1))
+    return merged
+
+
+def _drivers_first(groups: list[tuple[list[Constraint], bool]], drives) -> list[tuple[list[Constraint], bool]]:
+    remaining = list(groups)
+    ordered = []
+    while remaining:
+        for g in remaining:
+            if not any(drives(h[0], g[0]) for h in remaining if h is not g):
+                ordered.append(g)
+                remaining.remove(g)
+                break
+    return ordered
 
 
 @dataclass
@@ -197,7 +258,7 @@ def within_tolerance(constraints: list[Constraint], errors: list[np.ndarray]) ->
 
 
 def _stack_system(constraints: list[Constraint], state: SolveState) -> tuple[np.ndarray, np.ndarray]:
-    """Jacobian [f, m, 3K] and residual [f, m] of a block (inactive rows zeroed)."""
+    """Jacobian [f, m, 3K] and residual [f, m] of some constraints (inactive rows zeroed)."""
     jacs, res = [], []
     for c in constraints:
         act = c.active[state.frames].astype(float)[:, None]
@@ -208,23 +269,43 @@ def _stack_system(constraints: list[Constraint], state: SolveState) -> tuple[np.
     return np.concatenate(jacs, axis=1), np.concatenate(res, axis=1)
 
 
-def gauss_newton_step(block: Block, state: SolveState, d_local: np.ndarray, damping: float) -> np.ndarray:
-    """World-frame rotation increments [f, K, 3] towards the least-norm feasible displacement.
-
-    ``d_local [f, K, 3]``: the block joints' displacement from the reference (local rotation
-    vectors). Solves ``x = W^-1 J^T (J W^-1 J^T + lambda I)^-1 (e + J d)`` for all frames at once.
-    """
-    jac, e = _stack_system(block.constraints, state)  # [f, m, 3K], [f, m]
-    f = len(e)
-    d_world = quat.rotate(state.rot_world[:, block.var_joints], d_local).reshape(f, -1)
-    jw = jac * block.inv_w
+def _least_norm(jac: np.ndarray, rhs: np.ndarray, inv_w: np.ndarray, damping: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """``x = W^-1 J^T (J W^-1 J^T + lambda I)^-1 rhs`` for all frames, and ``W^-1 J^T (..)^-1``."""
+    jw = jac * inv_w
     a = jw @ np.swapaxes(jac, 1, 2)
     diag = np.einsum("fii->fi", a)
     idx = np.arange(a.shape[1])
     a[:, idx, idx] += damping * (diag.mean(axis=1, keepdims=True) + 1e-12) + 1e-12
-    rhs = e + np.einsum("fmn,fn->fm", jac, d_world)
-    y = np.linalg.solve(a, rhs[..., None])[..., 0]
-    step = (np.einsum("fmn,fm->fn", jw, y) - d_world).reshape(f, -1, 3)
+    pinv = np.swapaxes(np.linalg.solve(a, jw), 1, 2)  # [f, n, m]
+    return np.einsum("fnm,fm->fn", pinv, rhs), pinv
+
+
+def gauss_newton_step(block: Block, state: SolveState, d_local: np.ndarray, damping: float) -> np.ndarray:
+    """World-frame rotation increments [f, K, 3] towards the least-norm feasible displacement.
+
+    ``d_local [f, K, 3]``: the block joints' displacement from the reference (local rotation
+    vectors). Positional rows (primary) are met with the least stiffness-weighted displacement,
+    ``x1 = W^-1 J1^T (J1 W^-1 J1^T + lambda I)^-1 (e1 + J1 d)``; joint-angle rows (secondary)
+    are then met as far as they can be in the null space of the primary ones, so where an
+    amplitude constraint conflicts with a position it yields instead of bending the path.
+    """
+    f = len(state.frames)
+    d_world = quat.rotate(state.rot_world[:, block.var_joints], d_local).reshape(f, -1)
+    x = np.zeros_like(d_world)
+    if block.primary:
+        j1, e1 = _stack_system(block.primary, state)
+        x, pinv = _least_norm(j1, e1 + np.einsum("fmn,fn->fm", j1, d_world), block.inv_w, damping)
+    if block.secondary:
+        j2, e2 = _stack_system(block.secondary, state)
+        r2 = e2 + np.einsum("fmn,fn->fm", j2, d_world - x)
+        if block.primary:
+            null = np.eye(x.shape[1]) - pinv @ j1
+            z, _ = _least_norm(j2 @ null, r2, block.inv_w, SECONDARY_DAMPING)
+            x = x + np.einsum("fnk,fk->fn", null, z)
+        else:
+            x = x + _least_norm(j2, r2, block.inv_w, damping)[0]
+    step = (x - d_world).reshape(f, -1, 3)
     norm = np.linalg.norm(step, axis=-1, keepdims=True)
     return step * np.minimum(1.0, MAX_STEP_RAD / np.maximum(norm, 1e-12))
 
@@ -276,7 +357,7 @@ def solve(problem: Problem, options: SolveOptions | None = None,
         result.converged = True
         return result
     red = Reduced.of(problem)
-    blocks = partition(red.constraints, red.var, red.stiffness)
+    blocks = partition(red.constraints, red.var, red.stiffness, red.ancestors)
     rot = red.rot_local.copy()
     spacing = max(opts.min_spacing, min(opts.coarse_spacing, nf // 4 or 1))
     for level in range(opts.levels):
@@ -285,8 +366,9 @@ def solve(problem: Problem, options: SolveOptions | None = None,
         cur = rot[frames]
         ref = red.rot_local[frames]
         for _ in range(opts.iterations if level == 0 else opts.refine_iterations):
-            state = red.state(cur, frames)
-            for b in blocks:
+            for k, b in enumerate(blocks):
+                if k == 0 or b.driven:
+                    state = red.state(cur, frames)
                 state.var_joints = b.var_joints
                 d_local = displacement(ref[:, b.var_joints], cur[:, b.var_joints])
                 omega = gauss_newton_step(b, state, d_local, opts.damping)

@@ -19,7 +19,6 @@ from .constraints import Constraint, JointAngle, RelativePosition, WorldPosition
 from .contacts import contact_targets, detect_contacts, find_feet_in_motion, is_in_place
 from .errors import SolveError
 from .features import (
-    MIN_RANGE_RAD,
     GroupStyle,
     Style,
     amplitude_feature,
@@ -224,7 +223,9 @@ def build_problem(style: Style, target_motion: Motion, target_spec: Any, mapping
     return Setup(problem, tgt, links, feet, contacts, tmap, groups)
 
 
-LENGTH_WEIGHT_WITH_AMPLITUDE = 0.05  # see RelativePosition: amplitude angles decide the fold
+# The RV's direction (the paper's alpha(t)) is held firmly, its stretch only loosely: a target
+# chain often cannot lengthen or shorten the way a human arm or torso does (see RelativePosition).
+LENGTH_WEIGHT = 0.1
 LOOP_BRIDGE_S = 0.25  # half-width of the blend across the seam where a cyclic source loops
 
 
@@ -265,8 +266,7 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
         link.source_rv_styled = unit(sample_source(gs.position.direction, tmap, times, style.fps))
         link.source_rv_neutral = unit(sample_source(gs.position.neutral_direction, tmap, times, style.fps))
         ratio = sample_source(gs.position.length_ratio, tmap, times, style.fps)
-        link.position = _position_constraint(link, rv_t, ratio, tgt, mp, solve_spec,
-                                             with_amplitude=gs.amplitude is not None)
+        link.position = _position_constraint(link, rv_t, ratio, tgt, mp, solve_spec)
     elif reflect is not None:
         link.alignment = reflect
     if gs.amplitude is not None:
@@ -276,7 +276,7 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
 
 
 def _position_constraint(link: GroupLink, rv_t: np.ndarray, length_ratio: np.ndarray, tgt: Character,
-                         mp: Any, solve_spec: Any, with_amplitude: bool) -> RelativePosition:
+                         mp: Any, solve_spec: Any) -> RelativePosition:
     """§5.1: p(t) from the aligned source RV direction, the target RV length and the stretch."""
     g, m = link.group, link.alignment
     d_src = link.source_rv_styled
@@ -294,7 +294,7 @@ def _position_constraint(link: GroupLink, rv_t: np.ndarray, length_ratio: np.nda
         row_scale=1.0 / rv_len, tol_mean=solve_spec.tolerance * rv_len,
         tol_max=solve_spec.max_tolerance * rv_len, error_scale=rv_len,
         lead=g.lead, base=g.base, target_world=target_world,
-        length_weight=LENGTH_WEIGHT_WITH_AMPLITUDE if with_amplitude else 1.0,
+        length_weight=LENGTH_WEIGHT,
         movers=_movers(tgt.motion.skeleton, g.base, g.lead, solve_spec.scope))
 
 
@@ -312,7 +312,7 @@ def _reach(sk, base: int, lead: int) -> float:
     return float(sum(np.linalg.norm(sk.offsets[j]) for j in path[1:] if sk.parents[j] in path))
 
 
-ANGLE_WEIGHT = 0.3
+MIN_SWING_RAD = np.radians(3.0)  # a target joint swinging less than this has no amplitude to scale
 
 
 def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, nf: int) -> list[JointAngle]:
@@ -332,12 +332,11 @@ def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, 
             axis = -axis
         angle = joint_angle(rot[:, j], ref, axis)
         span, mid = range_and_midpoint(angle, tgt.motion.fps, 0.05)
-        if span < MIN_RANGE_RAD:
-            continue  # a joint that does not swing has no amplitude to scale
+        if span < MIN_SWING_RAD:
+            continue  # the ratio of a swing this small is mostly noise
         target = mid + amp.ratio * (angle - mid) + amp.offset_relative * span
         out.append(JointAngle(
             name=f"{gs.name}->{g.name} angle {sk.names[j]}", active=np.ones(nf, bool), rows=1,
-            weight=ANGLE_WEIGHT,
             tol_mean=0.03 * span, tol_max=0.1 * span + np.radians(1.0), error_scale=span,
             joint=int(j), axis_local=axis, ref_rot=ref, target_rad=target, movers=np.array([j])))
     return out
