@@ -23,6 +23,8 @@ HUMAN_ARM_L = {"joints": ["Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L"], "
 HUMAN_ARM_R = {"joints": ["Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R"], "features": ["position", "amplitude"]}
 HUMAN_SWING_L = {"joints": ["Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L"], "features": ["amplitude"]}
 HUMAN_SWING_R = {"joints": ["Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R"], "features": ["amplitude"]}
+HUMAN_REACH_L = {"joints": ["Shoulder_L", "UpperArm_L", "LowerArm_L", "Hand_L"], "features": ["position"]}
+HUMAN_REACH_R = {"joints": ["Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R"], "features": ["position"]}
 HUMAN_TORSO = {"joints": ["Hips", "Spine", "Chest", "Neck", "Head"], "features": ["position"]}
 
 
@@ -92,7 +94,7 @@ EXAMPLES = [
     ),
     Example(
         "angry-human", "angry", "human",
-        {"head": HUMAN_HEAD, "arm_L": HUMAN_ARM_L, "arm_R": HUMAN_ARM_R, "torso": HUMAN_TORSO},
+        {"head": HUMAN_HEAD, "arm_L": HUMAN_REACH_L, "arm_R": HUMAN_REACH_R, "torso": HUMAN_TORSO},
         {"head": {"joints": ["spine_03", "neck_01", "head"]},
          "arm_l": {"joints": ["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"]},
          "arm_r": {"joints": ["clavicle_r", "upperarm_r", "lowerarm_r", "hand_r"]},
@@ -105,15 +107,14 @@ EXAMPLES = [
     Example(
         "sad-spider", "sad", "spider",
         {"head": HUMAN_HEAD, "torso": HUMAN_TORSO},
-        {"head": {"joints": ["Root", "Head"]}, "abdomen": {"joints": ["Root", "Abdomen"]}},
-        [{"source": "head", "target": "head"},
-         {"source": "torso", "target": "abdomen", "mode": "delta"}],
+        {"head": {"joints": ["Root", "Head", "Fang_L"]}},
+        [{"source": "head", "target": "head"}],
         solve={"root": "rotate", "root_stiffness": 1.0},
     ),
     Example(
         "sad-fox", "sad", "Fox.glb",
         {"head": HUMAN_HEAD, "torso": HUMAN_TORSO},
-        {"head": {"joints": ["b_Spine02_03", "b_Neck_04", "b_Head_05"]},
+        {"head": {"joints": ["b_Neck_04", "b_Head_05"]},
          "tail": {"joints": ["b_Tail01_012", "b_Tail02_013", "b_Tail03_014"]}},
         [{"source": "head", "target": "head"},
          {"source": "torso", "target": "tail", "mode": "delta"}],

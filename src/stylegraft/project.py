@@ -539,6 +539,11 @@ class SolveSpec(_Spec):
         description="locked: the root keeps its motion; rotate: the solver may rotate the root",
     )
     root_stiffness: float = Field(default=10.0, gt=0, description="stiffness of the root when free")
+    priority: bool = Field(
+        default=False,
+        description="true: amplitude (joint-angle) constraints are met only in the null space of "
+        "the positional ones, so where the two conflict the positions win; false: one system",
+    )
     scope: Literal["group", "body"] = Field(
         default="group",
         description="group: a positional constraint bends only its RV's own joints (base to lead); "

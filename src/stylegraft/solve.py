@@ -63,6 +63,7 @@ class SolveOptions:
     coarse_spacing: int = 32  # knot spacing (frames) of the first level
     min_spacing: int = 2  # finest knot spacing: keeps the result as smooth as the input
     damping: float = 1e-3  # relative Levenberg damping: 1e-6 let near-singular chains overshoot
+    priority: bool = False  # joint-angle rows yield to positional ones (task priority)
 
 
 @dataclass
@@ -102,13 +103,15 @@ class Block:
     inv_w: np.ndarray  # [3K]
     driven: bool = False  # an earlier block moves its points: refresh kinematics first
 
+    priority: bool = True  # secondary constraints in the primary's null space (else one system)
+
     @property
     def primary(self) -> list[Constraint]:
-        return [c for c in self.constraints if not c.secondary]
+        return [c for c in self.constraints if not (self.priority and c.secondary)]
 
     @property
     def secondary(self) -> list[Constraint]:
-        return [c for c in self.constraints if c.secondary]
+        return [c for c in self.constraints if self.priority and c.secondary]
 
 
 def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: np.ndarray,
@@ -302,12 +305,20 @@ def gauss_newton_step(block: Block, state: SolveState, d_local: np.ndarray, damp
         if block.primary:
             null = np.eye(x.shape[1]) - pinv @ j1
             z, _ = _least_norm(j2 @ null, r2, block.inv_w, SECONDARY_DAMPING)
-            x = x + np.einsum("fnk,fk->fn", null, z)
+            x = x + _clipped(np.einsum("fnk,fk->fn", null, z))
         else:
             x = x + _least_norm(j2, r2, block.inv_w, damping)[0]
-    step = (x - d_world).reshape(f, -1, 3)
-    norm = np.linalg.norm(step, axis=-1, keepdims=True)
-    return step * np.minimum(1.0, MAX_STEP_RAD / np.maximum(norm, 1e-12))
+    return _clipped(x - d_world).reshape(f, -1, 3)
+
+
+def _clipped(step: np.ndarray) -> np.ndarray:
+    """Scale each frame's whole step [f, 3K] so no joint turns more than MAX_STEP_RAD.
+
+    One factor per frame keeps the step's direction, hence what it does for the constraints
+    (clipping joints one by one would break the positional rows the secondary step must spare).
+    """
+    per_joint = np.linalg.norm(step.reshape(len(step), -1, 3), axis=-1).max(axis=1, keepdims=True)
+    return step * np.minimum(1.0, MAX_STEP_RAD / np.maximum(per_joint, 1e-12))
 
 
 def apply_world_increment(rot_local: np.ndarray, rot_world: np.ndarray, var: np.ndarray,
@@ -358,6 +369,8 @@ def solve(problem: Problem, options: SolveOptions | None = None,
         return result
     red = Reduced.of(problem)
     blocks = partition(red.constraints, red.var, red.stiffness, red.ancestors)
+    for b in blocks:
+        b.priority = opts.priority
     rot = red.rot_local.copy()
     spacing = max(opts.min_spacing, min(opts.coarse_spacing, nf // 4 or 1))
     for level in range(opts.levels):

@@ -389,20 +389,23 @@ def _foot_constraints(problem: Problem, tgt: Character, feet: list[int], contact
     out: list[Constraint] = []
     sk = tgt.motion.skeleton
     nf = tgt.motion.num_frames
+    body = set(sk.chain_to_root(tgt.root))
     for k, f in enumerate(feet):
         if not moving.intersection(sk.chain_to_root(f)[1:]):
             continue
-        leg = float(np.linalg.norm(tgt.pos_world[:, f] - tgt.pos_world[:, tgt.root], axis=-1).mean())
+        leg = np.array([j for j in sk.chain_to_root(f)[1:] if j not in body])  # the body moves the leg
+        reach = float(np.linalg.norm(tgt.pos_world[:, f] - tgt.pos_world[:, tgt.root], axis=-1).mean())
         out.append(WorldPosition(
-            name=f"foot {sk.names[f]}", active=np.ones(nf, bool), rows=3, row_scale=1.0 / leg,
-            tol_mean=0.01 * leg, tol_max=0.03 * leg, error_scale=leg,
-            joint=int(f), target_world=paths[:, k], movers=np.array(sk.chain_to_root(f)[1:])))
+            name=f"foot {sk.names[f]}", active=np.ones(nf, bool), rows=3, row_scale=1.0 / reach,
+            tol_mean=0.001 * reach, tol_max=0.005 * reach, error_scale=reach,
+            joint=int(f), target_world=paths[:, k], movers=leg))
     return out
 
 
 def transfer(setup: Setup, solve_spec: Any, progress=None) -> SolveResult:
     """§5.3: solve the built problem."""
     step = 1 if solve_spec.subsample == "auto" else int(solve_spec.subsample)
-    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations, min_spacing=2 * step)
+    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations, min_spacing=2 * step,
+                        priority=solve_spec.priority)
     return solve(setup.problem, opts, progress=progress)
 
