@@ -247,6 +247,29 @@ def demo(
 
 
 @app.command()
+def suggest(
+    source: Annotated[Path, typer.Argument(help="The neutral source clip.")],
+    target: Annotated[Path, typer.Argument(help="The target character's motion.")],
+    styled: Annotated[Path, typer.Option("--styled", "-s", help="The stylized source clip.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Project YAML to write.")] = Path("project.yaml"),
+    animation: Annotated[str | None, typer.Option(help="glTF animation of the target.")] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Propose groups on both skeletons and a mapping by role, written as an editable project."""
+    project, notes = pipeline.suggest_file(_existing(source), _existing(styled), _existing(target),
+                                           output, animation=animation)
+    if quiet:
+        return
+    table = Table("source group", "→", "target groups", "mode", title=f"suggested mapping → {output}")
+    for m in project.mapping:
+        table.add_row(m.source, "→", ", ".join(m.target), m.mode)
+    out.print(table)
+    for note in notes:
+        err.print(f"[yellow]note:[/] {note}")
+    out.print(f"edit {output}, then: stylegraft run {output}")
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON Schema of the project file."""
     _print_json(project_json_schema())

@@ -212,3 +212,23 @@ def run_demo(folder: str | os.PathLike, names: list[str] | None = None,
         run = run_project(project)
         rows.append(demo_row(ex.name, run, time.perf_counter() - t0))
     return rows
+
+
+def suggest_file(neutral: str | os.PathLike, styled: str | os.PathLike, target: str | os.PathLike,
+                 output: str | os.PathLike, animation: str | None = None) -> tuple[Project, list[str]]:
+    """``stylegraft suggest``: groups and mapping proposed from names and topology, saved as a
+    project file the user edits. Paths in it are relative to the project file's folder."""
+    from .project import save_project
+    from .suggest import suggest, suggest_project
+
+    source = load_motion(neutral)
+    target_motion = load_motion(target, animation=_animation_key(animation))
+    output = Path(output).resolve()
+    project = suggest_project(Path(neutral).resolve(), Path(styled).resolve(), Path(target).resolve(),
+                              source.skeleton, target_motion.skeleton, target_motion,
+                              source_motion=source, base_dir=output.parent)
+    if animation:
+        project = project.model_copy(update={"target": project.target.model_copy(update={"animation": animation})})
+    save_project(project, output)
+    notes = suggest(source.skeleton, target_motion.skeleton, source, target_motion).notes
+    return project, notes
