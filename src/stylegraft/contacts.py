@@ -123,6 +123,9 @@ def _carriers(skeleton: Skeleton) -> np.ndarray:
     return np.array(out[:-1] if len(out) > 1 else [], dtype=np.int64)
 
 
+SIZE_SAMPLE_FRAMES = 1024
+
+
 def pose_size(pos_world: np.ndarray, skeleton: Skeleton | None = None) -> float:
     """The character's size: median over frames of its pose extent along the largest axis.
 
@@ -133,6 +136,7 @@ def pose_size(pos_world: np.ndarray, skeleton: Skeleton | None = None) -> float:
     pos = np.asarray(pos_world, dtype=np.float64)
     if pos.ndim == 2:
         pos = pos[None]
+    pos = pos[:: max(1, len(pos) // SIZE_SAMPLE_FRAMES)]  # a median needs no more frames than this
     j = pos.shape[1]
     skip = (
         _carriers(skeleton)
@@ -292,7 +296,7 @@ def find_feet(skeleton: Skeleton, up_axis: int = 1) -> list[int]:
     return _one_per_leg(skeleton, named, None, None, size) if named else []
 
 
-def find_feet_in_motion(motion: Motion, up_axis: int = 1) -> list[int]:
+def find_feet_in_motion(motion: Motion, up_axis: int = 1, pos_world: np.ndarray | None = None) -> list[int]:
     """Foot joints found from how the motion touches the ground, one per leg.
 
     The clip's ground is the 1st percentile over frames of the lowest limb-chain joint. For each
@@ -306,7 +310,7 @@ def find_feet_in_motion(motion: Motion, up_axis: int = 1) -> list[int]:
     chains = [(c, k) for c, k in chains if k != "never"]
     if not chains or len(sk) < 2:
         return find_feet(sk, up_axis)
-    pos = positions(motion)
+    pos = positions(motion) if pos_world is None else pos_world
     size = pose_size(pos, sk)
     h = pos[:, :, up_axis]
     in_chains = np.unique(np.concatenate([c for c, _ in chains]))

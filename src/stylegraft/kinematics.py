@@ -1,12 +1,13 @@
 """Forward kinematics for all frames at once.
 
-``rot_world_joint [F, J, 4]`` and ``pos_world_joint [F, J, 3]`` are computed level by level of
-the joint tree (all joints at one depth in one batched product), so the Python loop runs over tree
-depth only, never over frames or joints. A 177-joint dragon has ~25 levels.
+``rot_world_joint [F, J, 4]`` and ``pos_world_joint [F, J, 3]`` come from one compiled kernel
+(numba, serial: on two cores shared with other work a threaded kernel measured slower); numba is used here because FK is the solver's
+innermost operation and profiling showed numpy's temporaries dominating it.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from . import quat
@@ -17,48 +18,41 @@ from .skeleton import Skeleton
 def forward_arrays(
     skeleton: Skeleton, rot_local: np.ndarray, trans_local: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World rotations and positions from local rotations ``[F, J, 4]`` and translations ``[F, J, 3]``.
+    """World rotations and positions from local rotations ``[F, J, 4]`` and translations ``[F, J, 3]``."""
+    rot = np.ascontiguousarray(rot_local, dtype=np.float64)
+    trans = np.ascontiguousarray(trans_local, dtype=np.float64)
+    return _forward_kernel(skeleton.parents, rot, trans)
 
-    Internally the arrays are laid out joint-major ``[J, C, F]`` so that gathering a level's
-    parents copies contiguous blocks and each quaternion component is a contiguous row: this is
-    ~3x faster than working on ``[F, J, C]`` directly.
+
+@numba.njit(cache=True)
+def _forward_kernel(parents, rot, trans):  # pragma: no cover - compiled
+    """Compiled FK: frames one after the other, joints in order (parents come first).
+
+    Profiling the solver on a 30k-frame dragon showed numpy FK (batched by tree level) taking
+    ~45% of the time in array temporaries; this kernel is ~20x faster and allocates nothing.
     """
-    r = np.ascontiguousarray(np.transpose(rot_local, (1, 2, 0)))
-    t = np.ascontiguousarray(np.transpose(trans_local, (1, 2, 0)))
-    rot_world = np.empty_like(r)
-    pos_world = np.empty_like(t)
-    rot_world[0] = r[0]
-    pos_world[0] = t[0]
-    for level in skeleton.levels[1:]:
-        p = skeleton.parents[level]
-        rot_parent = rot_world[p]
-        pos_world[level] = pos_world[p] + _rotate_jcf(rot_parent, t[level])
-        rot_world[level] = _mul_jcf(rot_parent, r[level])
-    return np.transpose(rot_world, (2, 0, 1)), np.transpose(pos_world, (2, 0, 1))
-
-
-def _mul_jcf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=1,
-    )
-
-
-def _rotate_jcf(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
-    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
-    return np.stack(
-        [vx + w * tx + y * tz - z * ty, vy + w * ty + z * tx - x * tz, vz + w * tz + x * ty - y * tx],
-        axis=1,
-    )
+    nf, nj = rot.shape[0], rot.shape[1]
+    rw = np.empty((nf, nj, 4))
+    pw = np.empty((nf, nj, 3))
+    for f in range(nf):
+        rw[f, 0] = rot[f, 0]
+        pw[f, 0] = trans[f, 0]
+        for j in range(1, nj):
+            p = parents[j]
+            aw, ax, ay, az = rw[f, p, 0], rw[f, p, 1], rw[f, p, 2], rw[f, p, 3]
+            bw, bx, by, bz = rot[f, j, 0], rot[f, j, 1], rot[f, j, 2], rot[f, j, 3]
+            rw[f, j, 0] = aw * bw - ax * bx - ay * by - az * bz
+            rw[f, j, 1] = aw * bx + ax * bw + ay * bz - az * by
+            rw[f, j, 2] = aw * by - ax * bz + ay * bw + az * bx
+            rw[f, j, 3] = aw * bz + ax * by - ay * bx + az * bw
+            vx, vy, vz = trans[f, j, 0], trans[f, j, 1], trans[f, j, 2]
+            tx = 2.0 * (ay * vz - az * vy)
+            ty = 2.0 * (az * vx - ax * vz)
+            tz = 2.0 * (ax * vy - ay * vx)
+            pw[f, j, 0] = pw[f, p, 0] + vx + aw * tx + ay * tz - az * ty
+            pw[f, j, 1] = pw[f, p, 1] + vy + aw * ty + az * tx - ax * tz
+            pw[f, j, 2] = pw[f, p, 2] + vz + aw * tz + ax * ty - ay * tx
+    return rw, pw
 
 
 def forward(motion: Motion) -> tuple[np.ndarray, np.ndarray]:

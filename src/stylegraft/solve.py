@@ -34,7 +34,8 @@ from .motion import Motion
 from .skeleton import Skeleton
 
 MAX_STEP_RAD = 0.5  # trust region per Gauss-Newton step and joint
-SECONDARY_DAMPING = 1e-3  # secondary (joint-angle) rows often conflict: keep their solve tame
+SECONDARY_DAMPING = 1e-3
+CHUNK_FRAMES = 2048  # frames per batched IK solve: bounds memory on 100k-frame clips  # secondary (joint-angle) rows often conflict: keep their solve tame
 
 
 @dataclass(eq=False)
@@ -231,7 +232,7 @@ class Reduced:
         sub = Skeleton(tuple(sk.names[j] for j in joints), parents, sk.offsets[joints])
         constraints = [_remapped(c, remap) for c in problem.constraints]
         var = remap[problem.var_joints]
-        return cls(joints, sub, problem.motion.translations_local()[:, joints],
+        return cls(joints, sub, _translations(problem.motion, joints),
                    problem.motion.rot_local[:, joints], constraints, var,
                    problem.stiffness[joints], ancestor_matrix(parents))
 
@@ -241,6 +242,17 @@ class Reduced:
 
 
 _JOINT_FIELDS = ("lead", "base", "joint")
+
+
+def _translations(m: Motion, joints: np.ndarray) -> np.ndarray:
+    """[F, S, 3] local translations of a subset of joints, without building all [F, J, 3]."""
+    if m.pos_local is None:
+        t = np.repeat(m.skeleton.offsets[joints][None], m.num_frames, axis=0)
+    else:
+        t = m.pos_local[:, joints].copy()
+    if joints[0] == 0:
+        t[:, 0] = m.root_pos
+    return t
 
 
 def _remapped(c: Constraint, remap: np.ndarray) -> Constraint:
@@ -349,6 +361,21 @@ def bspline_fit(frames: np.ndarray, values: np.ndarray, num_frames: int, spacing
     return BSpline.design_matrix(np.arange(num_frames, dtype=float), knots, 3) @ coef
 
 
+def _ik(red: Reduced, blocks: list[Block], cur: np.ndarray, frames: np.ndarray, iterations: int,
+        damping: float) -> np.ndarray:
+    """Gauss-Newton on the sampled frames ``frames`` (independent per frame), block by block."""
+    ref = red.rot_local[frames]
+    for _ in range(iterations):
+        for k, b in enumerate(blocks):
+            if k == 0 or b.driven:
+                state = red.state(cur, frames)
+            state.var_joints = b.var_joints
+            d_local = displacement(ref[:, b.var_joints], cur[:, b.var_joints])
+            omega = gauss_newton_step(b, state, d_local, damping)
+            cur = apply_world_increment(cur, state.rot_world, b.var_joints, omega)
+    return cur
+
+
 def sample_frames(num_frames: int, spacing: int) -> np.ndarray:
     """Frames solved at one level: every ``spacing/2`` frames (and the last one)."""
     step = max(1, spacing // 2)
@@ -376,16 +403,9 @@ def solve(problem: Problem, options: SolveOptions | None = None,
     for level in range(opts.levels):
         tl = time.perf_counter()
         frames = sample_frames(nf, spacing)
-        cur = rot[frames]
-        ref = red.rot_local[frames]
-        for _ in range(opts.iterations if level == 0 else opts.refine_iterations):
-            for k, b in enumerate(blocks):
-                if k == 0 or b.driven:
-                    state = red.state(cur, frames)
-                state.var_joints = b.var_joints
-                d_local = displacement(ref[:, b.var_joints], cur[:, b.var_joints])
-                omega = gauss_newton_step(b, state, d_local, opts.damping)
-                cur = apply_world_increment(cur, state.rot_world, b.var_joints, omega)
+        iterations = opts.iterations if level == 0 else opts.refine_iterations
+        cur = np.concatenate([_ik(red, blocks, rot[chunk], chunk, iterations, opts.damping)
+                              for chunk in np.array_split(frames, -(-len(frames) // CHUNK_FRAMES))])
         var = red.var
         change = displacement(rot[frames][:, var], cur[:, var]).reshape(len(frames), -1)
         fitted = bspline_fit(frames, change, nf, spacing).reshape(nf, len(var), 3)

@@ -347,7 +347,7 @@ def _feet(tgt: Character, feet_spec: Any) -> tuple[list[int], np.ndarray]:
     if feet_spec == "none":
         feet = []
     elif feet_spec == "auto":
-        feet = find_feet_in_motion(tgt.motion)
+        feet = find_feet_in_motion(tgt.motion, pos_world=tgt.pos_world)
     else:
         feet = [sk.index(n, where="target.feet") for n in feet_spec]
     if not feet:
