@@ -89,7 +89,7 @@ EXAMPLES = [
     Example(
         "tired-snake", "tired", "snake",
         {"torso": HUMAN_TORSO},
-        {"body": {"joints": ["Spine01"] + _chain("Spine", 2, 20, 2)}},
+        {"body": {"joints": _chain("Spine", 1, 40, 2) + _chain("Tail", 1, 11, 2)}},
         [{"source": "torso", "target": "body", "mode": "delta"}],
     ),
     Example(

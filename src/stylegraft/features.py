@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 from scipy.signal import find_peaks
 
@@ -197,12 +198,18 @@ def axis_in_heading(rot_world_frame: np.ndarray, rot_heading: np.ndarray, axis: 
 
 
 def sample_rows(x: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Linear interpolation of per-frame rows ``x [F, ...]`` at fractional ``frames``."""
-    f = np.clip(frames, 0, len(x) - 1)
-    i0 = np.floor(f).astype(int)
-    i1 = np.minimum(i0 + 1, len(x) - 1)
-    a = (f - i0).reshape((-1,) + (1,) * (x.ndim - 1))
-    return (1 - a) * x[i0] + a * x[i1]
+    """Per-frame rows ``x [F, ...]`` at fractional ``frames``, by cubic-spline interpolation.
+
+    Linear interpolation would put a kink at every source frame: a source slowed five times to
+    a target's rhythm then shows a jerk spike every five target frames.
+    """
+    f = np.clip(np.asarray(frames, dtype=np.float64), 0, len(x) - 1)
+    if len(x) < 4:
+        i0 = np.floor(f).astype(int)
+        i1 = np.minimum(i0 + 1, len(x) - 1)
+        a = (f - i0).reshape((-1,) + (1,) * (x.ndim - 1))
+        return (1 - a) * x[i0] + a * x[i1]
+    return CubicSpline(np.arange(len(x)), x, axis=0)(f)
 
 
 @dataclass(frozen=True, eq=False)

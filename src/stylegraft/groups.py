@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from . import quat
 from .errors import SolveError
@@ -86,7 +87,8 @@ def make_group(
     label = f"group {name!r}" + (f" of {where}" if where else "")
     if not joint_names:
         raise SolveError(f"{label} is empty: list at least one joint")
-    joints = skeleton.indices(list(joint_names), where=where)
+    place = where or label  # unknown-joint messages name the group
+    joints = skeleton.indices(list(joint_names), where=place)
     if len(set(joints.tolist())) != len(joints):
         raise SolveError(f"{label} lists a joint twice")
     features = tuple(features)
@@ -102,8 +104,8 @@ def make_group(
             )
         auto = representative_vector(skeleton, joints) if len(joints) >= 2 else (None, None)
         rv = (
-            skeleton.index(base, where) if base else auto[0],
-            skeleton.index(lead, where) if lead else auto[1],
+            skeleton.index(base, place) if base else auto[0],
+            skeleton.index(lead, place) if lead else auto[1],
         )
         if rv[0] == rv[1]:
             raise SolveError(f"{label}: base and lead are the same joint {skeleton.names[rv[0]]!r}")
@@ -133,14 +135,22 @@ def body_root(motion: Motion) -> int:
     return 0
 
 
-def heading_rotation(rot_world_root: np.ndarray) -> np.ndarray:
-    """[F, 4] the twist of the body root's world rotation about the up axis (yaw only)."""
-    twist = np.zeros_like(rot_world_root)
-    twist[..., 0] = rot_world_root[..., 0]
-    twist[..., 2] = rot_world_root[..., 2]
-    norm = np.linalg.norm(twist, axis=-1, keepdims=True)
-    # A swing of exactly 180 degrees has no defined twist; keep the identity there.
-    return np.where(norm > 1e-9, twist / np.maximum(norm, 1e-12), quat.identity(twist.shape[:-1]))
+HEADING_SMOOTHING_S = 1.0  # low-pass of the heading yaw: a facing direction, not the gait's sway
+
+
+def heading_rotation(rot_world_root: np.ndarray, fps: float | None = None) -> np.ndarray:
+    """[F, 4] the body root's rotation about the up axis only (the twist of its world rotation).
+
+    With ``fps`` the yaw is low-passed (Gaussian, ``HEADING_SMOOTHING_S``): a walker's hips or a
+    snake's head swing about the up axis with every step, and a heading frame that swung with them
+    would carry that swing into every feature and back into the target's constraints.
+    """
+    w, y = rot_world_root[..., 0], rot_world_root[..., 2]
+    # A swing of exactly 180 degrees has no defined twist; its yaw is taken as zero there.
+    yaw = np.where(np.hypot(w, y) > 1e-9, 2.0 * np.arctan2(y, w), 0.0)
+    if fps is not None and yaw.ndim == 1 and len(yaw) > 1:
+        yaw = gaussian_filter1d(np.unwrap(yaw), HEADING_SMOOTHING_S * fps, mode="nearest")
+    return quat.from_axis_angle(UP, yaw)
 
 
 def to_heading(rot_heading: np.ndarray, vec_world: np.ndarray) -> np.ndarray:

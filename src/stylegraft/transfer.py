@@ -62,7 +62,7 @@ class Character:
     def of(cls, motion: Motion) -> Character:
         rot_world, pos_world = forward(motion)
         root = body_root(motion)
-        return cls(motion, rot_world, pos_world, root, heading_rotation(rot_world[:, root]))
+        return cls(motion, rot_world, pos_world, root, heading_rotation(rot_world[:, root], motion.fps))
 
     def rv(self, base: int, lead: int) -> np.ndarray:
         return rv_heading(self.pos_world, self.rot_heading, base, lead)
