@@ -20,9 +20,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 from rich.tree import Tree
 
-from . import pipeline
 from .errors import StylegraftError
-from .project import load_project, project_json_schema
 
 app = typer.Typer(
     help="Graft the style of one character's motion onto a character with a different body.",
@@ -35,6 +33,19 @@ err = Console(stderr=True)
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON instead of tables.")]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+
+
+def _pipeline():
+    """The pipeline, imported on first use: ``stylegraft --help`` and ``inspect`` stay fast."""
+    from . import pipeline
+
+    return pipeline
+
+
+def load_project(path: Path):
+    from .project import load_project as load
+
+    return load(path)
 
 
 def _existing(path: Path, what: str = "file") -> Path:
@@ -54,7 +65,7 @@ def inspect(
     as_json: JsonOpt = False,
 ) -> None:
     """Show a file's joint tree, joint count, end sites, frames, fps, channels and limb chains."""
-    info = pipeline.inspect_file(_existing(file), animation=animation)
+    info = _pipeline().inspect_file(_existing(file), animation=animation)
     if as_json:
         _print_json(info)
         return
@@ -84,7 +95,7 @@ def convert(
     quiet: QuietOpt = False,
 ) -> None:
     """Convert BVH <-> glTF; prints what the target format cannot carry."""
-    notes = pipeline.convert_file(_existing(src), dst, animation=animation)
+    notes = _pipeline().convert_file(_existing(src), dst, animation=animation)
     if not quiet:
         for note in notes:
             err.print(f"[yellow]note:[/] {note}")
@@ -99,7 +110,7 @@ def creature(
     quiet: QuietOpt = False,
 ) -> None:
     """Write one of the test creatures with its own neutral motion."""
-    motion = pipeline.write_creature(name, output, frames=frames)
+    motion = _pipeline().write_creature(name, output, frames=frames)
     if not quiet:
         out.print(f"wrote {output}: {motion.skeleton.num_joints} joints, {motion.num_frames} frames")
 
@@ -148,13 +159,15 @@ def _print_report(report: dict[str, Any], title: str) -> None:
 @app.command()
 def run(
     project_file: Annotated[Path, typer.Argument(help="The project YAML.")],
+    no_preview: Annotated[bool, typer.Option("--no-preview", help="Skip the video and HTML report.")] = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
-    """Run a project: extract the style, transfer it, write the output and its quality report."""
+    """Run a project: extract the style, transfer it, write the output, its quality report and
+    (unless --no-preview) a side-by-side video and an HTML report beside them."""
     project = load_project(_existing(project_file))
     with _progress(quiet or as_json, "solving") as progress:
-        result = pipeline.run_project(project, progress=progress)
+        result = _pipeline().run_project(project, progress=progress, preview=not no_preview)
     if as_json:
         _print_json(result.report)
     elif not quiet:
@@ -172,7 +185,7 @@ def extract(
     project = load_project(_existing(project_file))
     if project.source is None:
         raise StylegraftError(f"{project_file}: extract needs a 'source' section (this project names a style file)")
-    style = pipeline.extract_to_file(project, output)
+    style = _pipeline().extract_to_file(project, output)
     if not quiet:
         out.print(f"wrote {output}: {len(style.groups)} groups, {style.num_frames} frames at {style.fps:g} fps")
 
@@ -190,7 +203,7 @@ def transfer_cmd(
     """Apply a saved style to a target with a mapping (features are not extracted again)."""
     project = load_project(_existing(mapping))
     with _progress(quiet or as_json, "solving") as progress:
-        result = pipeline.transfer_files(_existing(style), _existing(target), project, output,
+        result = _pipeline().transfer_files(_existing(style), _existing(target), project, output,
                                          animation=animation, progress=progress)
     if as_json:
         _print_json(result.report)
@@ -203,17 +216,18 @@ def transfer_cmd(
 def demo(
     output: Annotated[Path, typer.Option("-o", "--output", help="Folder for the results.")] = Path("stylegraft-demo"),
     only: Annotated[list[str] | None, typer.Option("--only", help="Run only these examples (repeatable).")] = None,
+    no_preview: Annotated[bool, typer.Option("--no-preview", help="Skip the videos and HTML reports.")] = False,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
     """Run the paper's examples on bundled data: sad dragon, angry T-Rex, proud three-headed
-    creature, tired snake, angry human, spider and sad Fox."""
+    creature, tired snake, angry human, spider and sad Fox (each with a video and HTML report)."""
     from .demo import EXAMPLES
 
     names = list(only) if only else None
     total = len(names) if names else len(EXAMPLES)
     if quiet or as_json:
-        rows = pipeline.run_demo(output, names)
+        rows = _pipeline().run_demo(output, names, preview=not no_preview)
     else:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), console=err, transient=True) as bar:
@@ -226,7 +240,7 @@ def demo(
                 seen.append(name)
                 bar.update(task, description=f"demo: {name}")
 
-            rows = pipeline.run_demo(output, names, on_example=step)
+            rows = _pipeline().run_demo(output, names, on_example=step, preview=not no_preview)
     if as_json:
         _print_json(rows)
         return
@@ -256,7 +270,7 @@ def suggest(
     quiet: QuietOpt = False,
 ) -> None:
     """Propose groups on both skeletons and a mapping by role, written as an editable project."""
-    project, notes = pipeline.suggest_file(_existing(source), _existing(styled), _existing(target),
+    project, notes = _pipeline().suggest_file(_existing(source), _existing(styled), _existing(target),
                                            output, animation=animation)
     if quiet:
         return
@@ -272,7 +286,143 @@ def suggest(
 @app.command()
 def schema() -> None:
     """Print the JSON Schema of the project file."""
+    from .project import project_json_schema
+
     _print_json(project_json_schema())
+
+
+@app.command("batch")
+def batch_cmd(
+    manifest: Annotated[Path, typer.Argument(help="The batch manifest YAML (styles, characters, output).")],
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Output folder (replaces the manifest's output.dir).")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", min=1, help="Workers of the local Dask cluster (default: one per CPU).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Use an existing Dask cluster: tcp://HOST:PORT of its scheduler.")] = None,
+    retry_failed: Annotated[bool, typer.Option("--retry-failed", help="Run again jobs that failed before on the same inputs.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Run every job, even those up to date.")] = False,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Apply styles to many clips and characters (a manifest's cross product) on Dask; re-running
+    skips jobs that are up to date. Exit code 1 if any job failed."""
+    from .batch import run_batch
+
+    def fmt_s(s: float | None) -> str:
+        return "-" if s is None else f"{int(s) // 60}:{int(s) % 60:02d}"
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("[red]{task.fields[failed]} failed[/]  {task.fields[left]} left  "
+                             "ETA {task.fields[eta]}"),
+                  TimeElapsedColumn(), console=err, transient=True, disable=quiet or as_json) as bar:
+        task = bar.add_task("batch", total=None, failed=0, left="-", eta="-")
+
+        def on_progress(p: Any) -> None:
+            skipped = f" ({p.skipped} up to date)" if p.skipped else ""
+            bar.update(task, description=f"batch: {p.phase}{skipped}", total=p.to_run or None,
+                       completed=p.done + p.failed, failed=p.failed, left=p.remaining, eta=fmt_s(p.eta_s))
+
+        result = run_batch(_existing(manifest), output_dir=output, workers=workers, scheduler=scheduler,
+                           retry_failed=retry_failed, force=force, progress=on_progress)
+    if as_json:
+        _print_json(result.to_dict())
+    elif not quiet:
+        table = Table("style", "character", "target", "status", "pos err mean", "pos err max", "amp err",
+                      "jitter", "feet slide", "seconds", title=f"stylegraft batch → {result.output_dir}")
+        for j in result.jobs:
+            q = j.quality or {}
+            status = {"done": "[green]done[/]", "skipped": "up to date", "failed": "[red]failed[/]"}[j.status]
+            cells = ([f"{q['positional_error_mean_rel']:.2%}", f"{q['positional_error_max_rel']:.2%}",
+                      f"{q['amplitude_ratio_error_rel']:.1%}", f"×{q['jitter_ratio']:.2f}",
+                      f"{q['foot_sliding_before']:.2f}→{q['foot_sliding_after']:.2f}"] if q else ["-"] * 5)
+            table.add_row(j.style, j.character, Path(j.target).name, status, *cells,
+                          "-" if j.seconds is None else f"{j.seconds:.2f}")
+        out.print(table)
+        for j in result.failed:
+            err.print(f"[red]failed:[/] {j.style} → {j.character}/{Path(j.target).name}: {j.error}",
+                      highlight=False)
+        c = result.counts
+        out.print(f"{c['total']} jobs: {c['done']} done, {c['skipped']} up to date, {c['failed']} failed "
+                  f"({c['ran']} run on {result.workers} workers in {result.seconds:.1f} s); "
+                  f"report: {result.report_path}")
+    if result.failed:
+        raise SystemExit(1)  # (typer.Exit's code is dropped by main()'s standalone_mode=False)
+
+
+@app.command("bench")
+def bench_cmd(
+    as_json: JsonOpt = False,
+    quick: Annotated[bool, typer.Option("--quick", help="3 runs per case instead of 5 (a smoke test, < 30 s).")] = False,
+    scaling: Annotated[bool, typer.Option("--scaling", help="Also the dragon at 1k/10k/100k frames and a synthetic creature at 50/200/1000 joints (time, memory).")] = False,
+) -> None:
+    """Reproduce the paper's Table 1 on the test creatures: median time per stage, constraint
+    error reached, speed-up against the paper, and the edit loop (one group's stiffness changed)."""
+    from . import bench
+
+    with Progress(TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                  transient=True, disable=as_json) as bar:
+        task = bar.add_task("bench")
+        rows = bench.run_bench(quick=quick, scaling=scaling,
+                               on_step=lambda s: bar.update(task, description=f"bench: {s}"))
+    if as_json:
+        _print_json(rows)
+    else:
+        bench.print_tables(rows, out)
+
+
+@app.command("render")
+def render_cmd(
+    clips: Annotated[list[Path], typer.Argument(help="Motion files (.bvh, .gltf, .glb), drawn left to right.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output .mp4 or .gif video, or .png contact sheet.")],
+    views: Annotated[str, typer.Option(help="Camera views, comma-separated: side, front.")] = "side",
+    groups: Annotated[Path | None, typer.Option("--groups", "-g", help="Project YAML whose groups colour the clips.")] = None,
+    fps: Annotated[float | None, typer.Option(help="Output frame rate (default: the clips').")] = None,
+    size: Annotated[str, typer.Option(help="Size of one panel in pixels, WIDTHxHEIGHT.")] = "560x420",
+    duration: Annotated[float | None, typer.Option(help="Seconds to render (default: the longest clip).")] = None,
+    frames: Annotated[int, typer.Option(help="Frames in a .png contact sheet.")] = 6,
+    titles: Annotated[str | None, typer.Option(help="Panel titles, comma-separated (default: file names).")] = None,
+    animation: Annotated[str | None, typer.Option(help="glTF animation name or index.")] = None,
+    quiet: QuietOpt = False,
+) -> None:
+    """Draw clips side by side as skeletons (groups coloured, ground grid, following camera)."""
+    from .render import render_files
+
+    path = render_files([_existing(c) for c in clips], output, views=views,
+                        project_file=_existing(groups) if groups else None, fps=fps, size=size,
+                        duration_s=duration, sheet_frames=frames, titles=titles, animation=animation)
+    if not quiet:
+        out.print(f"wrote {path}")
+
+
+@app.command()
+def plot(
+    project_file: Annotated[Path, typer.Argument(help="The project YAML.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output .svg or .png.")],
+    joints: Annotated[str | None, typer.Option(help="Target joints to plot, comma-separated (default: one per amplitude group).")] = None,
+    rerun: Annotated[bool, typer.Option("--rerun", help="Run the project again even if its output is current.")] = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Plot joint angles (target neutral vs stylized, source ranges as bands) and RV angles."""
+    from .plots import plot_project
+
+    names = [j.strip() for j in joints.split(",") if j.strip()] if joints else None
+    path = plot_project(_existing(project_file), output, joints=names, rerun=rerun)
+    if not quiet:
+        out.print(f"wrote {path}")
+
+
+@app.command("report")
+def report_cmd(
+    project_file: Annotated[Path, typer.Argument(help="The project YAML.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="Output .html file.")],
+    rerun: Annotated[bool, typer.Option("--rerun", help="Run the project again even if its output is current.")] = False,
+    player_fps: Annotated[float, typer.Option(help="Frame rate of the clips in the 3D player.")] = 30.0,
+    quiet: QuietOpt = False,
+) -> None:
+    """Write one self-contained HTML report: setup, quality numbers, plots and a 3D player."""
+    from .html_report import report_project
+
+    path = report_project(_existing(project_file), output, rerun=rerun, player_fps=player_fps)
+    if not quiet:
+        out.print(f"wrote {path}")
 
 
 def main() -> None:
