@@ -226,7 +226,7 @@ def build_problem(style: Style, target_motion: Motion, target_spec: Any, mapping
 # The RV's direction (the paper's alpha(t)) is held firmly, its stretch only loosely: a target
 # chain often cannot lengthen or shorten the way a human arm or torso does (see RelativePosition).
 LENGTH_WEIGHT = 0.1
-LOOP_BRIDGE_S = 0.25  # half-width of the blend across the seam where a cyclic source loops
+LOOP_BRIDGE_S = 0.5  # half-width of the blend across the seam where a cyclic source loops
 
 
 def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray, fps: float) -> np.ndarray:
@@ -234,7 +234,8 @@ def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray,
 
     Where a cyclic source wraps from its end back to its start the two sides do not meet (no
     captured clip is a perfect loop); the rows within ``LOOP_BRIDGE_S`` of each seam are replaced
-    by a linear blend between the rows just outside it, so features stay continuous.
+    by a cubic Hermite bridge between the rows just outside it, matching their slopes, so features
+    stay smooth across the seam.
     """
     rows = sample_rows(values, tmap(times_s) * fps)
     if not tmap.cyclic:
@@ -243,10 +244,19 @@ def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray,
     seams = np.nonzero(np.diff(loop) != 0)[0] + 1
     half = max(1, int(round(LOOP_BRIDGE_S * fps)))
     for seam in seams:
-        a, b = max(0, seam - half), min(len(rows) - 1, seam + half)
-        w = np.linspace(0.0, 1.0, b - a + 1).reshape((-1,) + (1,) * (rows.ndim - 1))
-        rows[a : b + 1] = (1 - w) * rows[a] + w * rows[b]
+        a, b = max(1, seam - half), min(len(rows) - 2, seam + half)
+        if b <= a:
+            continue
+        rows[a : b + 1] = _hermite(rows[a], rows[a] - rows[a - 1], rows[b], rows[b + 1] - rows[b], b - a)
     return rows
+
+
+def _hermite(p0: np.ndarray, m0: np.ndarray, p1: np.ndarray, m1: np.ndarray, n: int) -> np.ndarray:
+    """Cubic Hermite from p0 to p1 over n frames, matching per-frame slopes m0, m1 (C1 seam)."""
+    t = np.linspace(0.0, 1.0, n + 1).reshape((-1,) + (1,) * p0.ndim)
+    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    return h00 * p0 + h10 * n * m0 + h01 * p1 + h11 * n * m1
 
 
 def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
