@@ -85,6 +85,8 @@ class RunResult:
     motion: Motion
     report: dict[str, Any]
     outputs: list[Path] = field(default_factory=list)
+    setup: Any = None  # the built problem (transfer.Setup), for plots and previews
+    style: Style | None = None
 
 
 def load_sources(project: Project) -> tuple[Motion, Motion]:
@@ -122,12 +124,14 @@ def transfer_style(style: Style, target: Motion, project: Project,
     report = quality_report(setup, result, {})
     report["stages_s"] = {"constraints": t1 - t0, "solve": t2 - t1,
                           "report": time.perf_counter() - t2}
-    return RunResult(result.motion, report)
+    return RunResult(result.motion, report, setup=setup, style=style)
 
 
 def run_project(project: Project, progress: Callable[[int, int], None] | None = None,
-                write: bool = True) -> RunResult:
-    """The whole job of ``stylegraft run``: extract, transfer, write the output and report."""
+                write: bool = True, preview: Any = False) -> RunResult:
+    """The whole job of ``stylegraft run``: extract, transfer, write the output and report;
+    with ``preview`` (True or :class:`~stylegraft.html_report.PreviewOptions`) also the
+    side-by-side video and the HTML report beside them."""
     t0 = time.perf_counter()
     _check_inputs(project)
     style = extract_project_style(project)
@@ -139,6 +143,10 @@ def run_project(project: Project, progress: Callable[[int, int], None] | None = 
     run.report["stages_s"] = {"extract": t1 - t0, "load_target": t2 - t1, **run.report["stages_s"]}
     if write:
         run.outputs = write_outputs(run, project, target_path)
+    if write and preview:
+        from .html_report import write_previews
+
+        run.outputs += write_previews(run, project, None if preview is True else preview)
     return run
 
 
@@ -196,8 +204,9 @@ def demo_row(name: str, run: RunResult, seconds: float) -> dict[str, Any]:
 
 
 def run_demo(folder: str | os.PathLike, names: list[str] | None = None,
-             on_example: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """``stylegraft demo``: every example of the paper on bundled data, written to ``folder``."""
+             on_example: Callable[[str], None] | None = None, preview: bool = False) -> list[dict[str, Any]]:
+    """``stylegraft demo``: every example of the paper on bundled data, written to ``folder``
+    (with ``preview``, each with a quick video and HTML report; not counted in its seconds)."""
     from .demo import EXAMPLES, example_projects
 
     known = [e.name for e in EXAMPLES]
@@ -210,7 +219,12 @@ def run_demo(folder: str | os.PathLike, names: list[str] | None = None,
             on_example(ex.name)
         t0 = time.perf_counter()
         run = run_project(project)
-        rows.append(demo_row(ex.name, run, time.perf_counter() - t0))
+        seconds = time.perf_counter() - t0
+        if preview:
+            from .html_report import FAST, write_previews
+
+            run.outputs += write_previews(run, project, FAST)
+        rows.append(demo_row(ex.name, run, seconds))
     return rows
 
 
