@@ -425,6 +425,30 @@ def report_cmd(
         out.print(f"wrote {path}")
 
 
+@app.command()
+def studio(
+    path: Annotated[Path | None, typer.Argument(help="A project YAML, or a project folder (default: the current folder).")] = None,
+    port: Annotated[int, typer.Option(help="Port of the web page (the next free one if taken).")] = 8080,
+    host: Annotated[str, typer.Option(help="Address to listen on; 127.0.0.1 keeps the studio private to this machine.")] = "127.0.0.1",
+) -> None:
+    """Open the studio in the browser: load clips, click joints into groups, map, align, solve, save."""
+    import time
+
+    from .studio import serve
+
+    running = serve(_existing(path or Path("."), "project file or folder"), host=host, port=port)
+    out.print(f"stylegraft studio: {running.url}  (reads and writes only in {running.folder.root}; Ctrl+C stops)")
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        err.print(f"[yellow]note:[/] listening on {host}: anyone who can reach it can read and write the folder")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        running.stop()
+
+
 def main() -> None:
     """Console entry point: user errors become one line and exit code 2."""
     try:

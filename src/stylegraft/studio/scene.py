@@ -1,0 +1,162 @@
+"""The 3D view: each clip drawn as a bone figure with clickable joints.
+
+A :class:`ClipView` holds a clip's world joint positions (from :func:`stylegraft.kinematics.forward`)
+put into display space — scaled so every character has about the same size, optionally held in
+place, and stood at its own slot along the x axis. A :class:`CharacterNode` owns the viser scene
+nodes of one slot: bone segments, one batched mesh of joint spheres (a click reports the joint as
+the instance index), group-coloured joints, representative-vector arrows and a label.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+import viser
+
+from ..groups import body_root
+from ..kinematics import forward
+from ..motion import Motion
+from .state import UNGROUPED, Rgb
+
+SLOT_SPACING = 1.6  # display units between characters
+DISPLAY_SIZE = 1.0  # a character's height in display units (half its length if it is flat)
+_SPHERE = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+
+
+@dataclass(frozen=True, eq=False)
+class ClipView:
+    """One clip in display space: ``pos [F, J, 3]`` joint positions, ``scale`` file units -> display."""
+
+    motion: Motion
+    pos: np.ndarray
+    scale: float
+    radius: float
+
+    @classmethod
+    def of(cls, motion: Motion, in_place: bool = True, scale: float | None = None) -> ClipView:
+        pos = forward(motion)[1]
+        root = body_root(motion)
+        body = motion.skeleton.subtree(root)
+        if scale is None:
+            extent = np.ptp(pos[0, body], axis=0)
+            size = max(float(extent[1]), 0.5 * float(extent.max()))  # height, unless very flat
+            scale = DISPLAY_SIZE / size if size > 0 else 1.0
+        disp = pos * scale
+        if in_place:
+            disp[:, :, [0, 2]] -= disp[:, root : root + 1, [0, 2]]
+        else:
+            disp[:, :, [0, 2]] -= disp[:1, root : root + 1, [0, 2]]
+        disp[:, :, 1] -= disp[0, body, 1].min()  # stand on the grid
+        above = np.setdiff1d(np.arange(motion.skeleton.num_joints), body)
+        disp[:, above] = disp[:, root : root + 1]  # static dummy roots: drawn at the body root
+        parents = motion.skeleton.parents
+        bones = np.linalg.norm(disp[0, 1:] - disp[0, parents[1:]], axis=-1)
+        bones = bones[bones > 1e-6]
+        radius = float(np.clip(0.3 * np.median(bones), 0.006, 0.03)) if len(bones) else 0.02
+        return cls(motion, disp.astype(np.float32), float(scale), radius)
+
+    @property
+    def num_frames(self) -> int:
+        return self.motion.num_frames
+
+    def frame_at(self, time_s: float) -> int:
+        """The frame shown at clip time ``time_s`` (looped)."""
+        return round(time_s * self.motion.fps) % self.num_frames
+
+
+class CharacterNode:
+    """The scene nodes of one character slot."""
+
+    def __init__(self, server: viser.ViserServer, slot: str, title: str, index: int,
+                 view: ClipView, on_joint: Callable[[str, int], None]) -> None:
+        self.server = server
+        self.slot = slot
+        self.view = view
+        self.frame = 0
+        root = f"/characters/{slot}"
+        self.root = root
+        parents = view.motion.skeleton.parents
+        self._bone_child = np.arange(1, len(parents))
+        self._bone_parent = parents[1:]
+        j = view.motion.skeleton.num_joints
+        self.colours = np.tile(np.array(UNGROUPED, np.uint8), (j, 1))
+        self.arrows: list[tuple[int, int, Rgb]] = []
+        self.goals: list[tuple[int, np.ndarray, Rgb]] = []  # (base joint, [F, 3] display RV, colour)
+        self.frame_node = server.scene.add_frame(root, show_axes=False,
+                                                 position=(index * SLOT_SPACING, 0.0, 0.0))
+        p = view.pos[0]
+        self.bones = server.scene.add_line_segments(
+            f"{root}/bones", self._segments(p), (90, 90, 100), thickness=view.radius * 0.5)
+        self.joints = server.scene.add_batched_meshes_simple(
+            f"{root}/joints", _SPHERE.vertices, _SPHERE.faces,
+            batched_wxyzs=np.tile(np.array([1.0, 0, 0, 0], np.float32), (j, 1)),
+            batched_positions=p, batched_scales=np.full(j, view.radius, np.float32),
+            batched_colors=self.colours, lod="off", cast_shadow=False, receive_shadow=False)
+        self.joints.on_click(lambda ev: on_joint(slot, int(ev.instance_index))
+                             if ev.instance_index is not None else None)
+        self.label = server.scene.add_label(f"{root}/label", title,
+                                            position=(0.0, float(view.pos[0, :, 1].max()) + 0.15, 0.0))
+        self.rv_node = None
+        self.goal_node = None
+
+    def _segments(self, p: np.ndarray) -> np.ndarray:
+        return np.stack([p[self._bone_parent], p[self._bone_child]], axis=1)
+
+    def show(self, frame: int) -> None:
+        """Pose every node at ``frame``."""
+        self.frame = frame % self.view.num_frames
+        p = self.view.pos[self.frame]
+        self.bones.points = self._segments(p)
+        self.joints.batched_positions = p
+        self._draw_arrows(p)
+
+    def set_colours(self, colours: np.ndarray, arrows: list[tuple[int, int, Rgb]],
+                    goals: list[tuple[int, np.ndarray, Rgb]] | None = None) -> None:
+        """Joint colours ``[J, 3]``, RV arrows (base, lead, colour) and aligned-RV goal arrows."""
+        self.colours = np.asarray(colours, np.uint8)
+        self.joints.batched_colors = self.colours
+        scales = np.full(len(colours), self.view.radius, np.float32)
+        scales[(self.colours != np.array(UNGROUPED, np.uint8)).any(axis=1)] *= 1.6
+        self.joints.batched_scales = scales
+        self.arrows = list(arrows)
+        self.goals = list(goals or [])
+        self._draw_arrows(self.view.pos[self.frame], rebuild=True)
+
+    def _draw_arrows(self, p: np.ndarray, rebuild: bool = False) -> None:
+        r = self.view.radius
+        pts = np.array([[p[b], p[lead]] for b, lead, _ in self.arrows], np.float32).reshape(-1, 2, 3)
+        stale = rebuild or (self.rv_node is not None and len(pts) != len(self.rv_node.points))
+        if stale and self.rv_node is not None:
+            self.rv_node.remove()
+            self.rv_node = None
+        if len(pts):
+            if self.rv_node is None:
+                cols = np.array([c for _, _, c in self.arrows], np.uint8)
+                self.rv_node = self.server.scene.add_arrows(
+                    f"{self.root}/rv", pts, cols, shaft_radius=0.5 * r, head_radius=1.3 * r,
+                    head_length=3.0 * r)
+            else:
+                self.rv_node.points = pts
+        gpts = np.array([[p[b], p[b] + g[self.frame % len(g)]] for b, g, _ in self.goals],
+                        np.float32).reshape(-1, 2, 3)
+        if rebuild and self.goal_node is not None:
+            self.goal_node.remove()
+            self.goal_node = None
+        if len(gpts):
+            if self.goal_node is None:
+                cols = np.array([c for _, _, c in self.goals], np.uint8)
+                self.goal_node = self.server.scene.add_arrows(
+                    f"{self.root}/goal", gpts, cols, shaft_radius=0.35 * r, head_radius=1.0 * r,
+                    head_length=3.0 * r)
+            else:
+                self.goal_node.points = gpts
+
+    def joint_position(self, joint: int) -> np.ndarray:
+        """World (scene) position of ``joint`` at the shown frame."""
+        return self.view.pos[self.frame, joint] + np.asarray(self.frame_node.position)
+
+    def remove(self) -> None:
+        self.frame_node.remove()
