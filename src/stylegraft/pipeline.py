@@ -152,6 +152,10 @@ def run_project(project: Project, progress: Callable[[int, int], None] | None = 
 
 def write_outputs(run: RunResult, project: Project, target_path: Path) -> list[Path]:
     out = project.resolve(project.output)
+    inputs = {p.resolve() for p in project.inputs().values()} | {Path(target_path).resolve()}
+    if out.resolve() in inputs:
+        raise ProjectError(f"output: {out} is one of the inputs; inputs are never overwritten, "
+                           "choose another output path")
     template = target_path if target_path.suffix.lower() in (".glb", ".gltf") else None
     if template is not None and out.suffix.lower() not in (".glb", ".gltf"):
         template = None
@@ -238,9 +242,12 @@ def suggest_file(neutral: str | os.PathLike, styled: str | os.PathLike, target: 
     source = load_motion(neutral)
     target_motion = load_motion(target, animation=_animation_key(animation))
     output = Path(output).resolve()
-    project = suggest_project(Path(neutral).resolve(), Path(styled).resolve(), Path(target).resolve(),
+    target = Path(target).resolve()
+    suffix = target.suffix.lower() if target.suffix.lower() in (".glb", ".gltf") else ".bvh"
+    styled_out = output.parent / f"{target.stem}_styled{suffix}"  # beside the project, not the input
+    project = suggest_project(Path(neutral).resolve(), Path(styled).resolve(), target,
                               source.skeleton, target_motion.skeleton, target_motion,
-                              source_motion=source, base_dir=output.parent)
+                              output_path=styled_out, source_motion=source, base_dir=output.parent)
     if animation:
         project = project.model_copy(update={"target": project.target.model_copy(update={"animation": animation})})
     save_project(project, output)
