@@ -340,9 +340,9 @@ def batch_cmd(
             err.print(f"[red]failed:[/] {j.style} → {j.character}/{Path(j.target).name}: {j.error}",
                       highlight=False)
         c = result.counts
+        ran = (f"{c['ran']} run on {result.workers} workers" if c["ran"] else "nothing to run")
         out.print(f"{c['total']} jobs: {c['done']} done, {c['skipped']} up to date, {c['failed']} failed "
-                  f"({c['ran']} run on {result.workers} workers in {result.seconds:.1f} s); "
-                  f"report: {result.report_path}")
+                  f"({ran}, {result.seconds:.1f} s); report: {result.report_path}")
     if result.failed:
         raise SystemExit(1)  # (typer.Exit's code is dropped by main()'s standalone_mode=False)
 
