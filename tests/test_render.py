@@ -220,3 +220,12 @@ def test_render_900_frames_of_two_70_joint_characters_under_30s(tmp_path):
     assert imageio_ffmpeg.count_frames_and_secs(str(path))[0] == 900
     assert seconds < 30, f"{seconds:.1f} s"
     assert Path(path).stat().st_size > 100_000
+
+
+def test_clips_of_one_character_share_the_zoom(human):
+    """Neutral and stylized clips of one skeleton are drawn at the same scale, so a size
+    difference on screen is a difference in the motion."""
+    other = human.with_rotations(human.rot_local[::-1].copy())
+    lay = render.make_layout([render.Clip(human, "a"), render.Clip(other, "b")], ["side"], (256, 256))
+    a, b = lay.panels[0]
+    assert a.cam.focal_px == b.cam.focal_px and np.array_equal(a.cam.eye, b.cam.eye)

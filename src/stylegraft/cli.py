@@ -380,6 +380,7 @@ def render_cmd(
     frames: Annotated[int, typer.Option(help="Frames in a .png contact sheet.")] = 6,
     titles: Annotated[str | None, typer.Option(help="Panel titles, comma-separated (default: file names).")] = None,
     animation: Annotated[str | None, typer.Option(help="glTF animation name or index.")] = None,
+    at: Annotated[str | None, typer.Option(help="For a .png: the times to show (seconds, comma-separated).")] = None,
     quiet: QuietOpt = False,
 ) -> None:
     """Draw clips side by side as skeletons (groups coloured, ground grid, following camera)."""
@@ -387,7 +388,7 @@ def render_cmd(
 
     path = render_files([_existing(c) for c in clips], output, views=views,
                         project_file=_existing(groups) if groups else None, fps=fps, size=size,
-                        duration_s=duration, sheet_frames=frames, titles=titles, animation=animation)
+                        duration_s=duration, sheet_frames=frames, titles=titles, animation=animation, at=at)
     if not quiet:
         out.print(f"wrote {path}")
 

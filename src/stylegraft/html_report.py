@@ -61,11 +61,28 @@ def _unit_colour(c: tuple[int, int, int] | None) -> list[float] | None:
     return None if c is None else [round(v / 255, 4) for v in c]
 
 
-def scene_clip(
-    clip: Clip, player_fps: float = 30.0, max_seconds: float | None = None
-) -> dict[str, Any]:
-    """One clip for the player: positions scaled to its size (largest extent 1), facing +Z,
-    floor at y = 0, quantised to int16 per axis; the followed root path as float32."""
+def scene_clips(
+    clips: Sequence[Clip], player_fps: float = 30.0, max_seconds: float | None = None
+) -> list[dict[str, Any]]:
+    """The clips for the player: each character scaled to its size (largest extent 1; clips of
+    one skeleton share the scale, so they stay comparable), facing +Z, floor at y = 0,
+    positions quantised to int16 per axis, the followed root path as float32."""
+    geoms = [_scene_geometry(c, player_fps, max_seconds) for c in clips]
+    groups: dict[Any, list[int]] = {}
+    for i, c in enumerate(clips):
+        sk = c.motion.skeleton
+        groups.setdefault((sk.names, np.round(sk.offsets, 6).tobytes()), []).append(i)
+    out: list[dict[str, Any]] = [{}] * len(clips)
+    for members in groups.values():
+        lo_r = np.min([geoms[i]["lo_r"] for i in members], axis=0)
+        hi_r = np.max([geoms[i]["hi_r"] for i in members], axis=0)
+        scale = 1.0 / max(float((hi_r - lo_r).max()), 1e-9)
+        for i in members:
+            out[i] = _scene_pack(clips[i], geoms[i], scale, lo_r, hi_r)
+    return out
+
+
+def _scene_geometry(clip: Clip, player_fps: float, max_seconds: float | None) -> dict[str, Any]:
     fig = figure_of(clip)
     fps = clip.motion.fps
     step = max(1, int(round(fps / player_fps))) if fps > 1.25 * player_fps else 1
@@ -85,16 +102,28 @@ def scene_clip(
     p = (pts - origin) @ rot.T
     f = (follow - origin) @ rot.T
     rel = p - np.stack([f[:, 0], np.zeros(len(f)), f[:, 2]], axis=1)[:, None]
-    lo_r, hi_r = rel.reshape(-1, 3).min(0), rel.reshape(-1, 3).max(0)
-    scale = 1.0 / max(float((hi_r - lo_r).max()), 1e-9)
-    p, f = p * scale, f * scale
+    return {
+        "fig": fig,
+        "fps": fps / step,
+        "p": p,
+        "f": f,
+        "lo_r": rel.reshape(-1, 3).min(0),
+        "hi_r": rel.reshape(-1, 3).max(0),
+    }
+
+
+def _scene_pack(
+    clip: Clip, g: dict[str, Any], scale: float, lo_r: np.ndarray, hi_r: np.ndarray
+) -> dict[str, Any]:
+    fig = g["fig"]
+    p, f = g["p"] * scale, g["f"] * scale
     lo, hi = p.reshape(-1, 3).min(0), p.reshape(-1, 3).max(0)
     span = np.where(hi - lo > 1e-12, hi - lo, 1.0)
     q = np.round((p - lo) / span * 65534 - 32767).astype("<i2")
     centre = (lo_r + hi_r) / 2 * scale
     return {
         "title": clip.title,
-        "fps": fps / step,
+        "fps": g["fps"],
         "frames": len(p),
         "points": int(p.shape[1]),
         "joints": int(fig.num_joints),
@@ -107,7 +136,7 @@ def scene_clip(
         "follow": _b64(f[:, [0, 2]].astype("<f4")),
         "centre": [float(centre[0]), float(centre[1]), float(centre[2])],
         "radius": float(np.linalg.norm(hi_r - lo_r) / 2 * scale),
-        "legend": [[name, "#%02x%02x%02x" % col] for name, col in clip.legend],
+        "legend": [[name, f"#{col[0]:02x}{col[1]:02x}{col[2]:02x}"] for name, col in clip.legend],
     }
 
 
@@ -387,7 +416,7 @@ def report_html(
     now = _dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     video = f" · video: <code>{e(video_name)}</code> (beside this file)" if video_name else ""
     t = report.get("target", {})
-    scene = {"clips": [scene_clip(c, player_fps, max_seconds) for c in clips]}
+    scene = {"clips": scene_clips(clips, player_fps, max_seconds)}
     plots = (
         "\n".join(chart_svg(c) for c in charts)
         or "<p>No amplitude or positional groups to plot.</p>"

@@ -480,6 +480,23 @@ def outputs_current(project: Any, project_file: str | os.PathLike | None = None)
     return min(_mtime(out), _mtime(rep)) >= newest_input
 
 
+def output_animation(project: Any) -> str | int | None:
+    """The animation of a glTF output that holds the stylized clip.
+
+    The glTF writer adds the clip to a copy of the target asset as a new animation (its name
+    suffixed ``_2`` when taken), so it is the output's animation that the target file lacks.
+    """
+    out = project.output_path()
+    if out.suffix.lower() not in (".glb", ".gltf"):
+        return None
+    from .io.gltf import list_animations
+
+    target = project.resolve(project.target.motion)
+    known = set(list_animations(target)) if target.suffix.lower() in (".glb", ".gltf") else set()
+    new = [n for n in list_animations(out) if n not in known]
+    return new[-1] if new else project.target.animation
+
+
 def project_run(
     project: Any,
     project_file: str | os.PathLike | None = None,
@@ -511,9 +528,7 @@ def project_run(
         style, target, project.target, project.mapping, project.timing, project.solve
     )
     out = project.output_path()
-    motion = load_motion(
-        out, animation=project.target.animation if out.suffix.lower() in (".glb", ".gltf") else None
-    )
+    motion = load_motion(out, animation=output_animation(project))
     if motion.skeleton.names != target.skeleton.names or motion.num_frames != target.num_frames:
         return pipeline.run_project(project, progress=progress)
     with open(project.report_path(), encoding="utf-8") as fh:

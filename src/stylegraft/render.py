@@ -188,7 +188,10 @@ def load_clips(
         path = Path(path)
         anim: str | int | None = animation
         if path.suffix.lower() in (".glb", ".gltf") and anim is None and project is not None:
-            anim = project.target.animation
+            from .plots import output_animation
+
+            same = os.path.normpath(path.resolve()) == os.path.normpath(project.output_path())
+            anim = output_animation(project) if same else project.target.animation
         if isinstance(anim, str) and anim.isdigit():
             anim = int(anim)
         motion = load_motion(
@@ -302,50 +305,69 @@ def _nice_step(x: float) -> float:
     return float(min((1, 2, 5, 10), key=lambda k: abs(np.log(k * p / x))) * p)
 
 
-def make_camera(
-    fig: Figure, view: str, width: int, height: int, top_px: int, margin_px: int, fps: float
-) -> Camera:
-    """A camera for one panel, placed from the side or the front and zoomed so that every frame
-    of the character fits inside ``(margin, top) .. (width - margin, height - margin)``."""
-    if view not in VIEWS:
-        raise RenderError(f"unknown view {view!r}; use one of {', '.join(VIEWS)}")
+def _follow_path(fig: Figure, fps: float) -> np.ndarray:
+    """[F, 3] the root's horizontal path, low-passed, at floor height."""
     sigma = FOLLOW_SMOOTH_S * fps
     follow = fig.root_path.copy()
     if len(follow) > 1 and sigma > 0.3:
         follow = gaussian_filter1d(follow, sigma, axis=0, mode="nearest")
     follow[:, 1] = fig.floor
-    rel = fig.pos_world - follow[:, None]
-    lo, hi = rel.reshape(-1, 3).min(0), rel.reshape(-1, 3).max(0)
+    return follow
+
+
+def make_cameras(
+    figs: Sequence[Figure],
+    fps: Sequence[float],
+    view: str,
+    width: int,
+    height: int,
+    top_px: int,
+    margin_px: int,
+) -> list[Camera]:
+    """Cameras for panels of one character (one skeleton), placed from the side or the front,
+    each riding with its own clip's root but all with one distance and zoom, so that every frame
+    of every clip fits inside ``(margin, top) .. (width - margin, height - margin)`` and the
+    clips stay comparable in size."""
+    if view not in VIEWS:
+        raise RenderError(f"unknown view {view!r}; use one of {', '.join(VIEWS)}")
+    follows = [_follow_path(f, r) for f, r in zip(figs, fps)]
+    rel = np.concatenate(
+        [(f.pos_world - fo[:, None]).reshape(-1, 3) for f, fo in zip(figs, follows)]
+    )
+    lo, hi = rel.min(0), rel.max(0)
     centre = (lo + hi) / 2
     radius = float(np.linalg.norm(hi - lo)) / 2 or 1.0
-    lateral = np.cross(UP, fig.forward_world)
-    horizontal = -lateral if view == "side" else fig.forward_world
+    lateral = np.cross(UP, figs[0].forward_world)
+    horizontal = -lateral if view == "side" else figs[0].forward_world
     el = np.radians(ELEVATION_DEG)
     back = np.cos(el) * horizontal + np.sin(el) * UP
     right = np.cross(UP, back)
     right /= np.linalg.norm(right)
     up = np.cross(back, right)
     eye = centre + 3.2 * radius * back
-    cam = Camera(
-        follow, eye, right, up, back, 1.0, (0.0, 0.0), _nice_step(radius / 2.5), 1.8 * radius
-    )
-    c = cam.camera_coords(fig.pos_world, np.arange(len(follow))).reshape(-1, 3)
-    x, y = c[:, 0] / c[:, 2], c[:, 1] / c[:, 2]
+    step, grid_r = _nice_step(radius / 2.5), 1.8 * radius
+    xs, ys = [], []
+    for f, fo in zip(figs, follows):
+        cam = Camera(fo, eye, right, up, back, 1.0, (0.0, 0.0), step, grid_r)
+        c = cam.camera_coords(f.pos_world, np.arange(len(fo))).reshape(-1, 3)
+        xs.append(c[:, 0] / c[:, 2])
+        ys.append(c[:, 1] / c[:, 2])
+    x, y = np.concatenate(xs), np.concatenate(ys)
     avail_w, avail_h = width - 2 * margin_px, height - top_px - margin_px
     focal = min(avail_w / max(np.ptp(x), 1e-9), avail_h / max(np.ptp(y), 1e-9))
     cu = margin_px + avail_w / 2 - focal * (x.min() + x.max()) / 2
     cv = top_px + avail_h / 2 + focal * (y.min() + y.max()) / 2
-    return Camera(
-        follow,
-        eye,
-        right,
-        up,
-        back,
-        float(focal),
-        (float(cu), float(cv)),
-        cam.grid_step,
-        cam.grid_radius,
-    )
+    return [
+        Camera(fo, eye, right, up, back, float(focal), (float(cu), float(cv)), step, grid_r)
+        for fo in follows
+    ]
+
+
+def make_camera(
+    fig: Figure, view: str, width: int, height: int, top_px: int, margin_px: int, fps: float
+) -> Camera:
+    """A camera for one panel (see :func:`make_cameras`)."""
+    return make_cameras([fig], [fps], view, width, height, top_px, margin_px)[0]
 
 
 def grid_segments(cam: Camera, frame: int, floor: float) -> tuple[np.ndarray, np.ndarray]:
@@ -398,28 +420,58 @@ class Panel:
         return len(self.uv)
 
 
-def make_panel(clip: Clip, view: str, width: int, height: int) -> Panel:
-    fig = figure_of(clip)
+def _top_px(clip: Clip, height: int) -> int:
     scale = height / 400
-    top = (
-        int(round((34 + 14 * len(clip.legend)) * scale)) if clip.legend else int(round(34 * scale))
-    )
-    top = min(top, height // 3)
+    return min(int(round((34 + 14 * len(clip.legend)) * scale)), height // 3)
+
+
+def make_panels(clips: Sequence[Clip], view: str, width: int, height: int) -> list[Panel]:
+    """One panel per clip in one view; clips of the same character share distance and zoom."""
+    figs = [figure_of(c) for c in clips]
+    scale = height / 400
     margin = int(round(12 * scale))
-    cam = make_camera(fig, view, width, height, top, margin, clip.motion.fps)
-    uv, depth = cam.project(fig.pos_world, np.arange(clip.motion.num_frames))
-    return Panel(
-        clip,
-        fig,
-        view,
-        cam,
-        uv,
-        depth,
-        width,
-        height,
-        max(2, int(round(3 * scale))),
-        max(2, int(round(3.2 * scale))),
-    )
+    top = max(_top_px(c, height) for c in clips)
+    groups: dict[Any, list[int]] = {}
+    for i, c in enumerate(clips):
+        sk = c.motion.skeleton
+        groups.setdefault((sk.names, np.round(sk.offsets, 6).tobytes()), []).append(i)
+    cams: list[Camera | None] = [None] * len(clips)
+    for members in groups.values():
+        found = make_cameras(
+            [figs[i] for i in members],
+            [clips[i].motion.fps for i in members],
+            view,
+            width,
+            height,
+            top,
+            margin,
+        )
+        for i, cam in zip(members, found):
+            cams[i] = cam
+    panels = []
+    for clip, fig, cam in zip(clips, figs, cams):
+        assert cam is not None
+        uv, depth = cam.project(fig.pos_world, np.arange(clip.motion.num_frames))
+        panels.append(
+            Panel(
+                clip,
+                fig,
+                view,
+                cam,
+                uv,
+                depth,
+                width,
+                height,
+                max(2, int(round(3 * scale))),
+                max(2, int(round(3.2 * scale))),
+            )
+        )
+    return panels
+
+
+def make_panel(clip: Clip, view: str, width: int, height: int) -> Panel:
+    """One panel on its own."""
+    return make_panels([clip], view, width, height)[0]
 
 
 def draw_panel(panel: Panel, frame: int, scale: int = 1) -> Image.Image:
@@ -562,7 +614,7 @@ def make_layout(
     w -= w % 16  # video encoders want sizes in whole macroblocks
     bar = max(16, int(round(h / 400 * 26)))
     bar += (-(h * len(views) + bar)) % 16
-    panels = [[make_panel(c, v, w, h) for c in clips] for v in views]
+    panels = [make_panels(clips, v, w, h) for v in views]
     return Layout(panels, fps, n, bar)
 
 
@@ -662,13 +714,26 @@ def write_video(layout: Layout, path: str | os.PathLike, scale: int = 1, crf: in
 
 
 def contact_sheet(
-    layout: Layout, count: int = 6, scale: int = 2, columns: int | None = None
+    layout: Layout,
+    count: int = 6,
+    scale: int = 2,
+    columns: int | None = None,
+    at_s: Sequence[float] | None = None,
 ) -> Image.Image:
-    """``count`` evenly spaced frames in a grid, each a full side-by-side frame."""
-    if count < 1:
-        raise RenderError(f"a contact sheet needs at least one frame, got {count}")
-    count = min(count, layout.num_frames)
-    ks = np.linspace(0, layout.num_frames - 1, count).round().astype(int)
+    """``count`` evenly spaced frames (one: the middle), or the frames at times ``at_s``, in a
+    grid, each a full side-by-side frame."""
+    if at_s:
+        ks = [min(max(int(round(t * layout.fps)), 0), layout.num_frames - 1) for t in at_s]
+    else:
+        if count < 1:
+            raise RenderError(f"a contact sheet needs at least one frame, got {count}")
+        n = min(count, layout.num_frames)
+        ks = (
+            np.linspace(0, layout.num_frames - 1, n).round().astype(int).tolist()
+            if n > 1
+            else [layout.num_frames // 2]
+        )
+    count = len(ks)
     W, H = layout.size
     if columns is None:
         columns = max(1, int(round(np.sqrt(count * H / W * 1.3))))
@@ -689,8 +754,10 @@ def render(
     duration_s: float | None = None,
     sheet_frames: int = 6,
     scale: int | None = None,
+    at_s: Sequence[float] | None = None,
 ) -> Path:
-    """Write ``path`` by its suffix: ``.mp4``/``.gif`` video or ``.png`` contact sheet."""
+    """Write ``path`` by its suffix: ``.mp4``/``.gif`` video or ``.png`` contact sheet (of
+    ``sheet_frames`` frames, or of the frames at the times ``at_s``)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in RENDER_SUFFIXES:
@@ -700,7 +767,7 @@ def render(
     layout = make_layout(clips, views, panel_size, fps, duration_s)
     if suffix == ".png":
         path.parent.mkdir(parents=True, exist_ok=True)
-        contact_sheet(layout, sheet_frames, scale or 2).save(path, optimize=True)
+        contact_sheet(layout, sheet_frames, scale or 2, at_s=at_s).save(path, optimize=True)
         return path
     return write_video(layout, path, scale or 1)
 
@@ -736,6 +803,7 @@ def render_files(
     sheet_frames: int = 6,
     titles: str | Sequence[str] | None = None,
     animation: str | None = None,
+    at: str | Sequence[float] | None = None,
 ) -> Path:
     """``stylegraft render``: motion files side by side, coloured by a project's groups."""
     output = Path(output)
@@ -752,4 +820,15 @@ def render_files(
 
         project = load_project(project_file)
     clips = load_clips(paths, project, animation, title_list)
-    return render(clips, output, view_list, fps, panel, duration_s, sheet_frames)
+    at_s = parse_times(at) if isinstance(at, str) else at
+    return render(clips, output, view_list, fps, panel, duration_s, sheet_frames, at_s=at_s)
+
+
+def parse_times(text: str) -> list[float]:
+    """``"1.5,3"`` -> ``[1.5, 3.0]`` seconds."""
+    try:
+        return [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise RenderError(
+            f"times {text!r} are not seconds separated by commas, e.g. 1.5,3"
+        ) from None
