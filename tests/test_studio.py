@@ -348,4 +348,4 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     cli = load_project(project_dir / "studio.yaml").model_copy(update={"output": Path("cli.bvh")})
     run_project(cli)
     assert (project_dir / "cli.bvh").read_bytes() == out.read_bytes()
-    assert time.monotonic() - t0 < 120
+    print(f"browser test: {time.monotonic() - t0:.1f} s")

@@ -225,9 +225,15 @@ class Studio:
             if self.current[side] not in self.draft.groups(side):
                 self.current[side] = next(iter(self.draft.groups(side)), None)
 
-    def _set_clip(self, slot: str, motion: Motion, scale: float | None = None) -> None:
+    def _set_clip(self, slot: str, motion: Motion, like: ClipView | None = None) -> None:
+        """Show ``motion`` in ``slot`` (``like``: with that view's scale and turn, for the result)."""
+        with self._lock:
+            self._set_clip_locked(slot, motion, like)
+
+    def _set_clip_locked(self, slot: str, motion: Motion, like: ClipView | None) -> None:
         self.clips[slot] = motion
-        view = ClipView.of(motion, in_place=self.in_place, scale=scale)
+        view = ClipView.of(motion, in_place=self.in_place, scale=like.scale if like else None,
+                           turn=like.turn if like else None)
         self.views[slot] = view
         old = self.nodes.pop(slot, None)
         if old is not None:
@@ -499,7 +505,7 @@ class Studio:
                 state.seconds = time.perf_counter() - t0
                 state.count += 1
                 state.error = None
-                self._set_clip("result", run.motion, scale=self.views["target"].scale)
+                self._set_clip("result", run.motion, like=self.views["target"])
                 self.gui_report.content = self._report_markdown(run, state.seconds)
                 self.show_note(f"solved in {state.seconds:.2f} s")
         except Exception as exc:  # noqa: BLE001 - shown in the page; the studio keeps running
@@ -597,13 +603,21 @@ class Studio:
             self.solve()
 
     def _recolour(self) -> None:
+        with self._lock:
+            self._recolour_locked()
+
+    def _recolour_locked(self) -> None:
         colours = self.draft.colours()
         for slot, node in self.nodes.items():
             side: Side = SIDE_OF[slot]  # type: ignore[assignment]
             sk = node.view.motion.skeleton
             cols = np.tile(np.array(UNGROUPED, np.uint8), (sk.num_joints, 1))
             arrows = []
-            for name, g in self.draft.groups(side).items():
+            groups = self.draft.groups(side)
+            current = self.current[side]
+            order = [n for n in groups if n != current] + ([current] if current in groups else [])
+            for name in order:  # the current group is drawn last: its colour shows where groups overlap
+                g = groups[name]
                 rgb = colours[(side, name)]
                 idx = [sk.index(j) for j in g.joints if j in sk.names]
                 cols[idx] = rgb
@@ -648,8 +662,10 @@ class Studio:
                 and lk.position is not None]
 
     def _goals(self) -> list[tuple[int, np.ndarray, tuple[int, int, int]]]:
-        scale = self.views["target"].scale if "target" in self.views else 1.0
-        return [(int(lk.group.base), lk.position.target_world * scale, GOAL_COLOUR)
+        view = self.views.get("target")
+        if view is None:
+            return []
+        return [(int(lk.group.base), view.to_display(lk.position.target_world), GOAL_COLOUR)
                 for lk in self._selected_links()]
 
     def _place_gizmo(self) -> None:
@@ -761,9 +777,8 @@ class Studio:
 
     def _set_in_place(self, value: bool) -> None:
         self.in_place = bool(value)
-        target_scale = self.views["target"].scale if "target" in self.views else None
         for slot in [s for s in SLOTS if s in self.clips]:
-            self._set_clip(slot, self.clips[slot], scale=target_scale if slot == "result" else None)
+            self._set_clip(slot, self.clips[slot], like=self.views.get("target") if slot == "result" else None)
         self._show_frames()
 
     def _build_load_tab(self, gui: Any) -> None:

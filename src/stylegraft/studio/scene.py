@@ -34,9 +34,13 @@ class ClipView:
     pos: np.ndarray
     scale: float
     radius: float
+    turn: np.ndarray  # [3, 3] yaw from the file's world frame to the display frame
 
     @classmethod
-    def of(cls, motion: Motion, in_place: bool = True, scale: float | None = None) -> ClipView:
+    def of(cls, motion: Motion, in_place: bool = True, scale: float | None = None,
+           turn: np.ndarray | None = None) -> ClipView:
+        """``scale`` and ``turn`` (a [3, 3] yaw) default to this clip's own: its height becomes
+        ``DISPLAY_SIZE`` and its walking direction +z, so characters stand side by side."""
         pos = forward(motion)[1]
         root = body_root(motion)
         body = motion.skeleton.subtree(root)
@@ -44,7 +48,9 @@ class ClipView:
             extent = np.ptp(pos[0, body], axis=0)
             size = max(float(extent[1]), 0.5 * float(extent.max()))  # height, unless very flat
             scale = DISPLAY_SIZE / size if size > 0 else 1.0
-        disp = pos * scale
+        if turn is None:
+            turn = _facing_z(pos[:, root])
+        disp = (pos * scale) @ turn.T
         if in_place:
             disp[:, :, [0, 2]] -= disp[:, root : root + 1, [0, 2]]
         else:
@@ -56,7 +62,11 @@ class ClipView:
         bones = np.linalg.norm(disp[0, 1:] - disp[0, parents[1:]], axis=-1)
         bones = bones[bones > 1e-6]
         radius = float(np.clip(0.3 * np.median(bones), 0.006, 0.03)) if len(bones) else 0.02
-        return cls(motion, disp.astype(np.float32), float(scale), radius)
+        return cls(motion, disp.astype(np.float32), float(scale), radius, turn)
+
+    def to_display(self, vec_world: np.ndarray) -> np.ndarray:
+        """Directions ``[..., 3]`` in the file's world frame -> display frame."""
+        return (np.asarray(vec_world) * self.scale) @ self.turn.T
 
     @property
     def num_frames(self) -> int:
@@ -65,6 +75,16 @@ class ClipView:
     def frame_at(self, time_s: float) -> int:
         """The frame shown at clip time ``time_s`` (looped)."""
         return round(time_s * self.motion.fps) % self.num_frames
+
+
+def _facing_z(root_path: np.ndarray) -> np.ndarray:
+    """[3, 3] yaw about +y that turns the clip's overall walking direction to +z."""
+    travel = root_path[-1] - root_path[0]
+    if np.hypot(travel[0], travel[2]) < 1e-9 * (1.0 + np.abs(root_path).max()):
+        return np.eye(3)
+    a = np.arctan2(travel[0], travel[2])
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
 
 
 class CharacterNode:
