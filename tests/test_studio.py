@@ -128,6 +128,9 @@ def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> Non
     cli = cli.model_copy(update={"output": Path("cli_out.bvh")})
     run_project(cli)
     assert (project_dir / "cli_out.bvh").read_bytes() == (project_dir / "api_out.bvh").read_bytes()
+    studio.open_project("api.yaml")  # and the saved file opens back into the same setup
+    assert studio.project() == load_project(project_dir / "api.yaml")
+    assert studio.draft.target_groups["head"].joints == ["Neck8", "Neck11", "Neck14", "Head"]
 
 
 # -- in the browser --------------------------------------------------------------------------------
