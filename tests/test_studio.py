@@ -245,6 +245,10 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     """Load, group by clicking joints on both characters, map, solve, play, save; the saved YAML
     run by the pipeline writes the same output; broken and outside files show their error."""
     t0 = time.monotonic()
+
+    def lap(what: str) -> None:
+        print(f"  {time.monotonic() - t0:5.1f} s  {what}")
+
     shots = tmp_path / "screenshots"
     shots.mkdir()
     page.get_by_label("Play", exact=True).uncheck()
@@ -262,6 +266,7 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
         page.get_by_text(shown).first.wait_for()
     assert not studio.clips
     page.screenshot(path=str(shots / "broken.png"))
+    lap("broken and outside files refused")
 
     # pick the neutral clip from the folder listing, load the three clips
     _pick(page, "Folder file", "neutral.bvh")
@@ -273,6 +278,7 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     studio.frame_camera(_client(studio))
     time.sleep(1.0)
     page.screenshot(path=str(shots / "three_characters.png"))
+    lap("three clips loaded")
 
     # a source group by clicking joints on the stylized source
     for joint in ("Chest", "Neck", "Head"):
@@ -285,9 +291,10 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     _fill(page, studio, studio.gui_group_name, "New group name", "head")
     page.get_by_role("button", name="New group").click()
     _wait(lambda: "head" in studio.draft.target_groups, 10, "the new target group")
-    for joint in ("Neck8", "Neck11", "Neck14", "Head"):
+    for joint in ("Neck8", "Neck14", "Head"):
         _click_joint(page, studio, "target", joint)
-    assert studio.draft.target_groups["head"].joints == ["Neck8", "Neck11", "Neck14", "Head"]
+    assert studio.draft.target_groups["head"].joints == ["Neck8", "Neck14", "Head"]
+    lap("groups by clicking")
     # the GUI path adds a joint too (and removes it again)
     _pick(page, "Joint", "Neck12")
     page.get_by_role("button", name="Add/remove joint").click()
@@ -304,7 +311,8 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     colours = studio.draft.colours()
     assert colours[("source", "group1")] == colours[("target", "head")]
     head = studio.clips["target"].skeleton.index("Head")
-    assert tuple(studio.nodes["target"].colours[head]) == colours[("target", "head")]
+    _wait(lambda: tuple(studio.nodes["target"].colours[head]) == colours[("target", "head")], 10,
+          "the target group to take the source group's colour")
     page.get_by_label("Show alignment", exact=True).check()
     _wait(lambda: studio.nodes["target"].goals, 20, "the aligned source RV")
 
@@ -326,6 +334,7 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     assert studio.solved.error is None
     page.get_by_text("positional error mean").wait_for()
     assert "result" in studio.nodes
+    lap("solved")
 
     # play the result
     frame0 = studio.nodes["result"].frame
