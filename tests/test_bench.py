@@ -160,6 +160,8 @@ def test_scaling_point_in_a_fresh_process():
     (row,) = bench.scaling_series(frames=(), joints=(50,), repeats=1)
     assert row["series"] == "joints" and row["joints"] == 50 and row["frames"] == bench.SYNTHETIC_FRAMES
     assert row["peak_rss_mb"] >= row["baseline_rss_mb"] > 0
+    assert row["traced_peak_mb"] > 0 and set(row["traced_stage_peak_mb"]) == {"extract", "constraints", "solve"}
+    assert row["cpu_seconds"] > 0 and set(row["cpu_stages"]) == {"extract", "constraints", "solve"}
     assert row["us_per_frame"] == pytest.approx(1e6 * row["seconds"] / row["frames"])
     assert {"case", "joints", "frames", "groups", "group_joints", "seconds", "mean_error", "max_error"} <= row.keys()
 

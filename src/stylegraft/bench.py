@@ -210,30 +210,39 @@ class Run:
     result: SolveResult
     style: Style
     maxrss_mb: dict[str, float] = field(default_factory=dict)  # process high-water after each stage
+    cpu_stages: dict[str, float] = field(default_factory=dict)
 
 
-def run_once(project: Project, neutral: Motion, styled: Motion, target: Motion) -> Run:
-    """The whole transfer in memory, each stage timed with ``perf_counter``."""
+def run_once(project: Project, neutral: Motion, styled: Motion, target: Motion,
+             between: Callable[[str], None] | None = None) -> Run:
+    """The whole transfer in memory, each stage timed with ``perf_counter`` (wall) and
+    ``process_time`` (CPU of this process, all threads). ``between(stage)`` runs after each
+    stage, outside the timing (the memory probes use it)."""
     src = project.source
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    style = extract_style(neutral, styled, src.groups, project.timing, project.solve.feature_smoothing_s)
-    t1 = time.perf_counter()
-    rss = {"extract": _maxrss_mb()}  # (getrusage takes microseconds; kept outside the stages)
-    t1b = time.perf_counter()
-    setup = build_problem(style, target, project.target, project.mapping, project.timing, project.solve)
-    t2 = time.perf_counter()
-    rss["constraints"] = _maxrss_mb()
-    t2b = time.perf_counter()
-    result = transfer(setup, project.solve)
-    t3 = time.perf_counter()
-    rss["solve"] = _maxrss_mb()
-    return Run({"extract": t1 - t0, "constraints": t2 - t1b, "solve": t3 - t2b},
-               time.process_time() - c0, setup, result, style, rss)
+    wall: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+    rss: dict[str, float] = {}
+
+    def timed(stage: str, fn: Callable[[], Any]) -> Any:
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = fn()
+        wall[stage], cpu[stage] = time.perf_counter() - t0, time.process_time() - c0
+        rss[stage] = _maxrss_mb()
+        if between:
+            between(stage)
+        return out
+
+    style = timed("extract", lambda: extract_style(neutral, styled, src.groups, project.timing,
+                                                   project.solve.feature_smoothing_s))
+    setup = timed("constraints", lambda: build_problem(style, target, project.target, project.mapping,
+                                                       project.timing, project.solve))
+    result = timed("solve", lambda: transfer(setup, project.solve))
+    return Run(wall, sum(cpu.values()), setup, result, style, rss, cpu)
 
 
-def _median_stages(runs: list[Run]) -> dict[str, float]:
-    return {k: statistics.median(r.stages[k] for r in runs) for k in runs[0].stages}
+def _median_stages(runs: list[Run], attr: str = "stages") -> dict[str, float]:
+    first = getattr(runs[0], attr)
+    return {k: statistics.median(getattr(r, attr)[k] for r in runs) for k in first}
 
 
 def errors_of(run: Run) -> dict[str, Any]:
@@ -262,7 +271,7 @@ def _summary(runs: list[Run]) -> dict[str, Any]:
     totals = [sum(r.stages.values()) for r in runs]
     return {"seconds": statistics.median(totals), "seconds_min": min(totals),
             "cpu_seconds": statistics.median(r.cpu_seconds for r in runs), "repeats": len(runs),
-            "stages": _median_stages(runs)}
+            "stages": _median_stages(runs), "cpu_stages": _median_stages(runs, "cpu_stages")}
 
 
 def bench_case(case: Case, repeats: int = 5, edit_repeats: int | None = None) -> dict[str, Any]:
@@ -288,6 +297,7 @@ def bench_case(case: Case, repeats: int = 5, edit_repeats: int | None = None) ->
         "speedup": case.paper_seconds / summary["seconds"],
         **err,
         "edit_loop": None,
+        "load_average": _load(),
     }
     if edit_repeats is None or edit_repeats > 0:
         row["edit_loop"] = _edit_loop(case, runs[-1].setup, project, runs[-1].result.motion,
@@ -495,6 +505,11 @@ SCALING_JOINTS = (50, 200, 1000)  # the synthetic creature at 1200 frames
 SYNTHETIC_FRAMES = 1200
 
 
+def _load() -> list[float] | None:
+    """1, 5 and 15 minute load averages: on a shared machine, how contended the timing was."""
+    return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+
+
 def _maxrss_mb() -> float:
     """Peak resident memory of this process so far (``ru_maxrss``; KiB on Linux)."""
     kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -529,6 +544,7 @@ def scaling_point(kind: str, size: int, repeats: int = 1) -> dict[str, Any]:
     baseline = _maxrss_mb()
     runs = [run_once(project, neutral, styled, target) for _ in range(max(1, repeats))]
     peak = _maxrss_mb()
+    traced = traced_memory(project, neutral, styled, target)
     summary = _summary(runs)
     err = errors_of(runs[-1])
     tgt = err.pop("_target")
@@ -538,12 +554,45 @@ def scaling_point(kind: str, size: int, repeats: int = 1) -> dict[str, Any]:
         "case": name, "series": kind, "joints": joints, "frames": frames, "groups": tgt["groups"],
         "group_joints": tgt["group_joints"], **summary, "paper_seconds": None, "speedup": None,
         "us_per_frame": 1e6 * seconds / frames, "ms_per_joint": 1e3 * seconds / joints,
+        "cpu_us_per_frame": 1e6 * summary["cpu_seconds"] / frames,
+        "cpu_ms_per_joint": 1e3 * summary["cpu_seconds"] / joints,
         "us_per_joint_frame": 1e6 * seconds / (frames * joints),
         "generate_seconds": generate_s, "peak_rss_mb": peak, "baseline_rss_mb": baseline,
         "transfer_rss_mb": peak - baseline, "maxrss_after_stage_mb": runs[-1].maxrss_mb,
-        "memory_method": "ru_maxrss of a fresh process (high-water resident memory)",
-        **err, "edit_loop": None,
+        "traced_peak_mb": traced["peak_mb"], "traced_stage_peak_mb": traced["stages"],
+        "memory_method": "peak_rss_mb: ru_maxrss of a fresh process (high-water resident memory); "
+                         "traced_peak_mb: tracemalloc peak of one extra (untimed) transfer",
+        **err, "edit_loop": None, "load_average": _load(),
     }
+
+
+def traced_memory(project: Project, neutral: Motion, styled: Motion, target: Motion) -> dict[str, Any]:
+    """Peak memory allocated by one transfer (``tracemalloc``: Python objects and numpy
+    buffers), overall and per stage (above what was allocated when the stage began). An extra,
+    untimed run: tracing slows allocation-heavy code."""
+    import gc
+    import tracemalloc
+
+    gc.collect()
+    tracemalloc.start()
+    start = tracemalloc.get_traced_memory()[0]
+    stages: dict[str, float] = {}
+    overall = 0.0
+    begin = start
+
+    def probe(stage: str) -> None:
+        nonlocal overall, begin
+        peak = tracemalloc.get_traced_memory()[1]
+        stages[stage] = (peak - begin) / 2**20
+        overall = max(overall, (peak - start) / 2**20)
+        tracemalloc.reset_peak()
+        begin = tracemalloc.get_traced_memory()[0]
+
+    try:
+        run_once(project, neutral, styled, target, between=probe)
+    finally:
+        tracemalloc.stop()
+    return {"peak_mb": overall, "stages": stages}
 
 
 def _child_main(argv: list[str]) -> None:
@@ -554,7 +603,7 @@ def _child_main(argv: list[str]) -> None:
 def scaling_series(frames: tuple[int, ...] = SCALING_FRAMES, joints: tuple[int, ...] = SCALING_JOINTS,
                    repeats: int = 3, on_point=None) -> list[dict[str, Any]]:
     """The dragon at each frame count and the synthetic creature at each joint count, each
-    point in a fresh Python process (its own peak memory). Points with more than ~2M
+    point in a fresh Python process (its own peak memory). Points with more than 1M
     joint-frames run once, the others ``repeats`` times (median)."""
     points = [("frames", n) for n in frames] + [("joints", n) for n in joints]
     rows = []
@@ -562,7 +611,7 @@ def scaling_series(frames: tuple[int, ...] = SCALING_FRAMES, joints: tuple[int, 
         if on_point:
             on_point(f"{kind} {size}")
         work = size * 177 if kind == "frames" else size * SYNTHETIC_FRAMES
-        reps = repeats if work <= 2_000_000 else 1
+        reps = repeats if work <= 1_000_000 else 1
         code = "import sys; from stylegraft import bench; bench._child_main(sys.argv[1:])"
         proc = subprocess.run([sys.executable, "-c", code, kind, str(size), str(reps)],
                               capture_output=True, text=True, check=False)
@@ -592,10 +641,17 @@ def machine_info() -> dict[str, Any]:
                     ram_gb = round(int(line.split()[1]) / 1024 ** 2, 1)
     except OSError:
         pass
+    try:
+        import numba
+
+        numba_version: str | None = numba.__version__
+    except ImportError:
+        numba_version = None
     return {"cpu": model, "cores": os.cpu_count(), "ram_gb": ram_gb,
             "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "numba": numba_version,
             "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"), "platform": platform.platform(),
-            "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
+            "load_average": _load()}
 
 
 def run_bench(quick: bool = False, scaling: bool = False,
@@ -624,10 +680,11 @@ def _fmt_paper(x: float | None) -> str:
 
 
 TABLE_COLUMNS = ("case", "joints", "frames", "groups", "group joints", "paper", "seconds",
-                 "extract", "constraints", "solve", "speed-up", "mean err", "max err", "levels",
-                 "edit loop")
-SCALING_COLUMNS = ("case", "joints", "frames", "group joints", "seconds", "µs / frame",
-                   "ms / joint", "peak RSS", "transfer RSS", "mean err", "max err", "levels")
+                 "extract", "constraints", "solve", "CPU s", "speed-up", "mean err", "max err",
+                 "levels", "edit loop")
+SCALING_COLUMNS = ("case", "joints", "frames", "group joints", "seconds", "CPU s", "µs / frame",
+                   "CPU µs / frame", "ms / joint", "CPU ms / joint", "peak RSS", "traced peak",
+                   "mean err", "max err", "levels")
 
 
 def table_cells(r: dict[str, Any]) -> list[str]:
@@ -635,15 +692,16 @@ def table_cells(r: dict[str, Any]) -> list[str]:
     el = r.get("edit_loop")
     return [r["case"], str(r["joints"]), str(r["frames"]), str(r["groups"]), str(r["group_joints"]),
             _fmt_paper(r["paper_seconds"]), _fmt_s(r["seconds"]), _fmt_s(st["extract"]),
-            _fmt_s(st["constraints"]), _fmt_s(st["solve"]), f"{r['speedup']:,.0f}×",
-            f"{r['mean_error']:.2%}", f"{r['max_error']:.2%}", str(r["levels"]),
-            f"{el['ms']:.0f} ms" if el else "-"]
+            _fmt_s(st["constraints"]), _fmt_s(st["solve"]), f"{r['cpu_seconds']:.2f}",
+            f"{r['speedup']:,.0f}×", f"{r['mean_error']:.2%}", f"{r['max_error']:.2%}",
+            str(r["levels"]), f"{el['ms']:.0f} ms" if el else "-"]
 
 
 def scaling_cells(r: dict[str, Any]) -> list[str]:
     return [r["case"], str(r["joints"]), str(r["frames"]), str(r["group_joints"]), _fmt_s(r["seconds"]),
-            f"{r['us_per_frame']:.0f}", f"{r['ms_per_joint']:.2f}", f"{r['peak_rss_mb']:.0f} MB",
-            f"{r['transfer_rss_mb']:.0f} MB", f"{r['mean_error']:.2%}", f"{r['max_error']:.2%}",
+            f"{r['cpu_seconds']:.2f}", f"{r['us_per_frame']:.0f}", f"{r['cpu_us_per_frame']:.0f}",
+            f"{r['ms_per_joint']:.2f}", f"{r['cpu_ms_per_joint']:.2f}", f"{r['peak_rss_mb']:.0f} MB",
+            f"{r['traced_peak_mb']:.0f} MB", f"{r['mean_error']:.2%}", f"{r['max_error']:.2%}",
             str(r["levels"])]
 
 
@@ -680,11 +738,12 @@ def print_tables(rows: list[dict[str, Any]], console: Any) -> None:
         c = table_cells(r)
         st = r["stages"]
         t.add_row(*c[:7], " / ".join(f"{1e3 * st[k]:.0f}" for k in ("extract", "constraints", "solve")) + " ms",
-                  c[10], f"{c[11]} / {c[12]}", c[14])
+                  c[11], f"{c[12]} / {c[13]}", c[15])
     console.print(t)
     sc = [r for r in rows if r.get("series") is not None]
     if sc:
-        s = Table(*SCALING_COLUMNS, title="scaling (each point in a fresh process; memory: ru_maxrss)",
+        s = Table(*SCALING_COLUMNS, title="scaling (each point in a fresh process; peak RSS: ru_maxrss, "
+                  "traced: tracemalloc)",
                   box=box.SIMPLE_HEAD, pad_edge=False)
         for r in sc:
             s.add_row(*scaling_cells(r))
