@@ -306,8 +306,10 @@ def bench_case(case: Case, repeats: int = 5, edit_repeats: int | None = None) ->
 
 
 def table_rows(repeats: int = 5, names: list[str] | None = None, edit_repeats: int | None = None,
-               on_case: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
-    """Every Table 1 row (or the named ones), each with its edit loop."""
+               on_case: Callable[[str], None] | None = None,
+               edit_cases: tuple[str, ...] | None = None) -> list[dict[str, Any]]:
+    """Every Table 1 row (or the named ones), each with its edit loop (only those in
+    ``edit_cases`` if given; the others' ``edit_loop`` is None)."""
     for n in names or []:
         get_case(n)
     rows = []
@@ -316,7 +318,8 @@ def table_rows(repeats: int = 5, names: list[str] | None = None, edit_repeats: i
             continue
         if on_case:
             on_case(case.name)
-        rows.append(bench_case(case, repeats, edit_repeats))
+        edits = edit_repeats if edit_cases is None or case.name in edit_cases else 0
+        rows.append(bench_case(case, repeats, edits))
     return rows
 
 
@@ -657,10 +660,11 @@ def machine_info() -> dict[str, Any]:
 def run_bench(quick: bool = False, scaling: bool = False,
               on_step: Callable[[str], None] | None = None) -> list[dict[str, Any]]:
     """``stylegraft bench``: one row per Table 1 case (its ``edit_loop`` inside), then, with
-    ``scaling``, one row per scaling point. ``quick``: 3 repeats instead of 5 (the scaling
-    points, if asked, once each)."""
+    ``scaling``, one row per scaling point. ``quick``: 3 repeats instead of 5, the edit loop
+    on the T-Rex only, the scaling points (if asked) once each."""
     repeats = 3 if quick else 5
-    rows = table_rows(repeats, on_case=on_step)
+    rows = table_rows(repeats, on_case=on_step, edit_repeats=3 if quick else None,
+                      edit_cases=("trex",) if quick else None)
     if scaling:
         rows += scaling_series(repeats=1 if quick else 3, on_point=on_step)
     return rows
@@ -720,15 +724,18 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     return "\n\n".join(parts) + "\n"
 
 
-CONSOLE_COLUMNS = ("case", "joints", "frames", "GBPs", "GBP joints", "paper", "time",
+CONSOLE_COLUMNS = ("case", "joints", "frames", "GBPs", "GBP joints", "paper", "time", "CPU",
                    "extract / constr. / solve", "speed-up", "error mean / max", "edit loop")
 
 
 def print_tables(rows: list[dict[str, Any]], console: Any) -> None:
     """Rich tables of the rows on ``console`` (the CLI's human output)."""
     from rich import box
+    from rich.console import Console
     from rich.table import Table
 
+    # Whole rows in pipes and logs (rich assumes 80 columns there); a narrow terminal wraps them.
+    console = Console(file=console.file, width=max(console.width, 175))
     m = machine_info()
     t1 = [r for r in rows if r.get("series") is None]
     reps = t1[0]["repeats"] if t1 else 0
@@ -737,7 +744,7 @@ def print_tables(rows: list[dict[str, Any]], console: Any) -> None:
     for r in t1:
         c = table_cells(r)
         st = r["stages"]
-        t.add_row(*c[:7], " / ".join(f"{1e3 * st[k]:.0f}" for k in ("extract", "constraints", "solve")) + " ms",
+        t.add_row(*c[:7], f"{r['cpu_seconds']:.2f} s", " / ".join(f"{1e3 * st[k]:.0f}" for k in ("extract", "constraints", "solve")) + " ms",
                   c[11], f"{c[12]} / {c[13]}", c[15])
     console.print(t)
     sc = [r for r in rows if r.get("series") is not None]
