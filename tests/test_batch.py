@@ -30,7 +30,7 @@ from stylegraft.io import load_motion, save_motion
 
 EX = {e.name: e for e in EXAMPLES}
 DRAGON, SNAKE = EX["sad-dragon"], EX["tired-snake"]
-FRAMES = (40, 55, 70, 85, 100)
+FRAMES = {"dragon": (40, 70, 100), "snake": (40, 55, 70, 85, 100, 115)}  # dragon jobs cost 3x
 STYLES = ("sad", "angry", "proud", "tired")
 GOOD_CHARACTERS = ("dragon", "snake")
 runner = CliRunner()
@@ -58,12 +58,12 @@ def _mapping_project(path: Path, clip: str, ex, style: str = "styles/sad.json") 
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory) -> Path:
-    """A folder with clips, styles, project files and the batch manifest (48 jobs, 8 bad)."""
+    """A folder with clips, styles, project files and the batch manifest (44 jobs, 8 bad)."""
     root = tmp_path_factory.mktemp("batch")
     (root / "clips").mkdir()
-    for n in FRAMES:
-        save_motion(make_creature("dragon", frames=n), root / "clips" / f"dragon_{n}.bvh")
-        save_motion(make_creature("snake", frames=n), root / "clips" / f"snake_{n}.bvh")
+    for name, frames in FRAMES.items():
+        for n in frames:
+            save_motion(make_creature(name, frames=n), root / "clips" / f"{name}_{n}.bvh")
     text = (root / "clips" / "snake_40.bvh").read_text()
     (root / "clips" / "snake_broken.bvh").write_text(text[: len(text) // 2])  # cut mid-frame
     # the reference styles, each extracted alone with `stylegraft extract`
@@ -97,7 +97,7 @@ def inputs(tmp_path_factory) -> Path:
 
 def _good_jobs(root: Path) -> list[tuple[str, str, Path]]:
     return [(style, ch, root / "clips" / f"{ch}_{n}.bvh")
-            for ch in GOOD_CHARACTERS for n in FRAMES for style in STYLES]
+            for ch in GOOD_CHARACTERS for n in FRAMES[ch] for style in STYLES]
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +106,7 @@ def cluster():
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as c:
+                      dashboard_address="127.0.0.1:0") as c:
         yield c.scheduler_address
 
 
@@ -143,12 +143,12 @@ def _expected_files(refs: dict[str, Path]) -> set[str]:
 
 
 def test_batch_equals_single_transfers_and_reruns_nothing(inputs, reference, cluster):
-    """48 jobs on 2 local workers: good outputs equal `stylegraft transfer`, bad jobs are
+    """44 jobs on 2 local workers: good outputs equal `stylegraft transfer`, bad jobs are
     reported, and a second run does no work."""
     result = run_batch(inputs / "batch.yaml", scheduler=cluster)
     out = inputs / "out"
     assert result.workers == 2 and result.scheduler == cluster
-    assert result.counts == {"total": 48, "ran": 48, "done": 40, "skipped": 0, "failed": 8}
+    assert result.counts == {"total": 44, "ran": 44, "done": 36, "skipped": 0, "failed": 8}
     assert result.extracted == ["angry", "proud", "tired"]  # each source pair once, not per job
     for rel, ref in reference.items():
         assert _same_motion(out / rel, ref), rel
@@ -159,14 +159,14 @@ def test_batch_equals_single_transfers_and_reruns_nothing(inputs, reference, clu
         assert "snake_broken.bvh:" in broken and "frame" in broken and "\n" not in broken
         assert "'Spine99'" in failed[("snake-typo", "snake_40.bvh", style)]
     report = json.loads((out / "batch-report.json").read_text())
-    assert report["counts"]["failed"] == 8 and len(report["jobs"]) == 48
+    assert report["counts"]["failed"] == 8 and len(report["jobs"]) == 44
     done = [j for j in report["jobs"] if j["status"] == "done"]
     assert all(np.isfinite(j["quality"]["positional_error_mean_rel"]) for j in done)
     assert _files(out) == _expected_files(reference)
 
     mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")}
     again = run_batch(inputs / "batch.yaml", workers=2)  # would start a cluster if work were left
-    assert again.counts == {"total": 48, "ran": 0, "done": 0, "skipped": 40, "failed": 8}
+    assert again.counts == {"total": 44, "ran": 0, "done": 0, "skipped": 36, "failed": 8}
     assert again.workers == 0 and again.extracted == []  # no cluster, no extraction
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.bvh")} == mtimes
     skipped = [j for j in again.jobs if j.status == "skipped"]
@@ -179,7 +179,8 @@ def test_killed_batch_resumes_without_partial_or_duplicate_outputs(inputs, refer
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "stylegraft.cli", "batch", str(inputs / "batch.yaml"), "-o", str(out),
            "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = (tmp_path / "stderr.txt").open("wb")
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=log)
     deadline = time.monotonic() + 90
     try:
         while time.monotonic() < deadline and proc.poll() is None:
@@ -189,16 +190,17 @@ def test_killed_batch_resumes_without_partial_or_duplicate_outputs(inputs, refer
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+        log.close()
+    assert proc.returncode == -signal.SIGKILL, (tmp_path / "stderr.txt").read_text()
     before = {str(p.relative_to(out)) for p in out.glob("*/*.bvh")}
-    assert 6 <= len(before) < 40, "the batch was not killed mid-way"
+    assert 6 <= len(before) < 36, "the batch was not killed mid-way"
     for rel in before:  # whatever is at an output path is complete
         assert _same_motion(out / rel, reference[rel]), rel
 
     result = run_batch(inputs / "batch.yaml", output_dir=out, scheduler=cluster)
     c = result.counts
-    assert c["done"] + c["skipped"] == 40 and c["failed"] == 8 and c["skipped"] >= 1
-    assert c["ran"] < 48  # jobs recorded before the kill were not run again
+    assert c["done"] + c["skipped"] == 36 and c["failed"] == 8 and c["skipped"] >= 1
+    assert c["ran"] < 44  # jobs recorded before the kill were not run again
     for rel, ref in reference.items():
         assert _same_motion(out / rel, ref), rel
     assert _files(out) == _expected_files(reference)  # no .part leftovers, nothing twice
@@ -275,7 +277,7 @@ def test_plan_checks_files_and_output_clashes(inputs, tmp_path):
 def test_plan_is_the_cross_product(inputs):
     """Styles × clips per character, with the layout's paths and a `stylegraft transfer` command."""
     plan = plan_batch(load_manifest(inputs / "batch.yaml"))
-    assert len(plan.jobs) == 4 * (5 + 6 + 1)
+    assert len(plan.jobs) == 4 * (3 + 7 + 1)
     job = next(j for j in plan.jobs if j.character == "dragon" and j.style == "angry"
                and j.target.name == "dragon_70.bvh")
     assert job.output == inputs / "out" / "dragon" / "dragon_70_angry.bvh"

@@ -762,7 +762,7 @@ class _Cluster:
         self.cluster = None
         if scheduler is None:
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None,
+                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                         silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             self.address = self.cluster.scheduler_address
@@ -846,7 +846,10 @@ def run_batch(manifest_path: str | os.PathLike, output_dir: str | os.PathLike | 
 
     tell()
     plan.state_dir.mkdir(parents=True, exist_ok=True)
-    _remove_stale_parts([state_path, *map(plan.character_yaml, plan.projects)])
+    # temporary files a killed run may have left (atomic writes that never got renamed)
+    _remove_stale_parts([state_path, *map(plan.character_yaml, plan.projects),
+                         *(st.path for st in plan.styles.values() if st.extract is not None),
+                         *(p for j in plan.jobs for p in (j.output, j.report))])
     for cname, project in plan.projects.items():  # the mapping of each character, for the commands
         _write_if_changed(plan.character_yaml(cname), project)
     n_workers = 0
@@ -890,7 +893,6 @@ def _execute(plan: Plan, to_run: list[Job], outcomes: dict[int, JobOutcome], rel
     extracted."""
     from distributed import as_completed
 
-    _remove_stale_parts([p for j in to_run for p in (j.output, j.report)])
     # Each style once: a saved file is used as is; an extracted one is reused while its inputs are
     # unchanged, otherwise extracted by one task that every job of the style waits for.
     style_args: dict[str, Any] = {}
@@ -902,7 +904,6 @@ def _execute(plan: Plan, to_run: list[Job], outcomes: dict[int, JobOutcome], rel
                                   and file_sha256(st.path) == cached.get("sha256")):
             style_args[name] = {"status": "done", "path": str(st.path)}
             continue
-        _remove_stale_parts([st.path])
         fut = client.submit(extract_task, st.extract, str(st.path), pure=False, key=f"extract-{name}-{_uid()}")
         style_args[name] = fut
         pending[fut] = name
