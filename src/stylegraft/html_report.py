@@ -40,16 +40,19 @@ e = html.escape
 class PreviewOptions:
     """How much to draw: the demo uses a cheaper setting than a single run."""
 
-    views: tuple[str, ...] = ("side",)
+    views: tuple[str, ...] = ("side", "front")  # the paper's two camera angles
     fps: float | None = None  # video frame rate (default: the clips')
     panel_size: tuple[int, int] = (480, 360)
     max_seconds: float | None = None  # cut the video (and player) after this long
     player_fps: float = 30.0  # clips are decimated to about this rate in the HTML player
     video: bool = True
     report: bool = True
+    preset: str = "superfast"  # x264 speed/size trade-off
 
 
-FAST = PreviewOptions(fps=15.0, panel_size=(384, 288), max_seconds=10.0, player_fps=15.0)
+FAST = PreviewOptions(
+    fps=15.0, panel_size=(352, 256), max_seconds=10.0, player_fps=15.0, preset="ultrafast"
+)
 
 
 # -- the player's scene -----------------------------------------------------------------------
@@ -502,7 +505,7 @@ def write_previews(run: Any, project: Any, options: PreviewOptions | None = None
         layout = make_layout(
             clips, options.views, options.panel_size, options.fps, _video_seconds(clips, options)
         )
-        written.append(write_video(layout, video_path))
+        written.append(write_video(layout, video_path, preset=options.preset))
     if options.report:
         written.append(
             write_report(

@@ -263,12 +263,30 @@ def _figure_of(clip: Clip) -> Figure:
     if np.linalg.norm(travel) > 0.25 * extent:
         fwd = travel
     else:
-        fwd_h = forward_axis(pos_world, heading, root)
-        fwd = quat.rotate(heading[len(heading) // 2], fwd_h)
+        fwd = _stance_direction(pts, pos_world[:, root])
+        if fwd is None:
+            fwd = quat.rotate(heading[len(heading) // 2], forward_axis(pos_world, heading, root))
         fwd[1] = 0.0
     n = np.linalg.norm(fwd)
     fwd = fwd / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
     return Figure(pts, parents, colour, bone, pos_world[:, root], fwd, float(pts[..., 1].min()), nj)
+
+
+def _stance_direction(pts: np.ndarray, root_path: np.ndarray) -> np.ndarray | None:
+    """Facing of a character walking in place: points on the ground slide backwards relative to
+    the root, so forward is against their mean horizontal velocity (``None`` if nothing does)."""
+    h = pts[..., 1]
+    span = float(np.ptp(h)) or 1.0
+    low = h - h.min() < 0.05 * span
+    both = low[1:] & low[:-1]
+    if both.sum() < 4:
+        return None
+    vel = np.diff(pts - root_path[:, None], axis=0)[both]
+    v = -vel.mean(axis=0)
+    v[1] = 0.0
+    if np.linalg.norm(v) < 1e-3 * span / max(len(pts), 1):
+        return None
+    return v
 
 
 @dataclass(frozen=True, eq=False)
@@ -549,7 +567,8 @@ def _labels(panel: Panel, scale: int) -> Image.Image:
         h = int(round((40 + 14 * len(panel.clip.legend)) * s))
         img = Image.new("RGBA", (panel.width * scale, min(h, panel.height * scale)), (0, 0, 0, 0))
         _draw_labels(ImageDraw.Draw(img), panel, scale)
-        panel.cache[key] = img
+        box = img.getbbox() or (0, 0, 1, 1)
+        panel.cache[key] = img.crop((0, 0, box[2], box[3]))
     return panel.cache[key]
 
 
@@ -662,7 +681,13 @@ def frames(layout: Layout, scale: int = 1) -> Iterator[np.ndarray]:
 
 
 # -- writers ----------------------------------------------------------------------------------
-def write_video(layout: Layout, path: str | os.PathLike, scale: int = 1, crf: int = 23) -> Path:
+def write_video(
+    layout: Layout,
+    path: str | os.PathLike,
+    scale: int = 1,
+    crf: int = 23,
+    preset: str = "superfast",
+) -> Path:
     """MP4 (H.264, yuv420p: plays in browsers and standard players) or GIF, through ffmpeg."""
     import imageio_ffmpeg
 
@@ -697,7 +722,7 @@ def write_video(layout: Layout, path: str | os.PathLike, scale: int = 1, crf: in
             pix_fmt_out="yuv420p",
             macro_block_size=16,
             quality=None,
-            output_params=["-preset", "superfast", "-crf", str(crf), "-movflags", "+faststart"],
+            output_params=["-preset", preset, "-crf", str(crf), "-movflags", "+faststart"],
             ffmpeg_log_level="error",
         )
     try:
