@@ -180,7 +180,7 @@ def test_index_and_suggestions(biped):
         SkeletonError, match=r"joint 'Hed' is not in retarget map; did you mean 'Head'"
     ):
         biped.index("Hed", where="retarget map")
-    with pytest.raises(SkeletonError, match=r"'Zzzz' is not \(known: Hips, Spine"):
+    with pytest.raises(SkeletonError, match=r"'Zzzz' is not known \(known: Hips, Spine"):
         biped.index("Zzzz")
     with pytest.raises(SkeletonError, match="'Lhand'"):
         biped.indices(["Head", "Lhand"])

@@ -117,8 +117,9 @@ def creature(
 
 @contextmanager
 def _progress(quiet: bool, label: str) -> Iterator[Callable[[int, int], None] | None]:
-    """A rich progress bar fed by the solver's level callback (nothing when quiet)."""
-    if quiet:
+    """A rich progress bar fed by the solver's level callback (nothing when quiet or not a terminal:
+    a transient bar on a pipe or log leaves a stray blank line on stderr)."""
+    if quiet or not err.is_terminal:
         yield None
         return
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -230,7 +231,7 @@ def demo(
         rows = _pipeline().run_demo(output, names, preview=not no_preview)
     else:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                      TimeElapsedColumn(), console=err, transient=True) as bar:
+                      TimeElapsedColumn(), console=err, transient=True, disable=not err.is_terminal) as bar:
             task = bar.add_task("demo", total=total)
             seen: list[str] = []
 
@@ -455,7 +456,10 @@ def main() -> None:
     try:
         app(standalone_mode=False)
     except StylegraftError as exc:
-        err.print(f"[red]error:[/] {exc}", highlight=False)
+        from rich.markup import escape
+
+        # escape: a message's "[x, y, z]" is text, not markup; soft_wrap: one line, never wrapped
+        err.print(f"[red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
         raise SystemExit(2) from None
     except (typer.Abort, KeyboardInterrupt):
         err.print("[red]aborted[/]")

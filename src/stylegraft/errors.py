@@ -44,5 +44,5 @@ def unknown_name(kind: str, name: str, known: Iterable[str], where: str = "") ->
     close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
     hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     listing = ", ".join(known[:40]) + (" …" if len(known) > 40 else "")
-    place = f" in {where}" if where else ""
+    place = f" in {where}" if where else " known"
     return f"{kind} {name!r} is not{place}{hint} (known: {listing})"

@@ -68,24 +68,46 @@ def style_from_dict(d: dict[str, Any], where: str = "style") -> Style:
                            f"(this stylegraft reads version {VERSION}); extract the style again")
     try:
         groups = {n: _group_from(n, g) for n, g in d["groups"].items()}
-        return Style(groups, float(d["fps"]), int(d["num_frames"]), bool(d["cyclic"]),
-                     np.array(d["lateral_axis"]), np.array(d["timing_curve"]).reshape(-1, 2),
+        fps, num_frames = float(d["fps"]), int(d["num_frames"])
+        if not (np.isfinite(fps) and fps > 0 and num_frames > 0):
+            raise ValueError(f"fps {fps} and num_frames {num_frames} must be positive")
+        return Style(groups, fps, num_frames, bool(d["cyclic"]),
+                     _array(d["lateral_axis"], (3,), "lateral_axis"),
+                     _array(d["timing_curve"], (None, 2), "timing_curve"),
                      dict(d.get("provenance", {})))
     except (KeyError, TypeError, ValueError) as exc:
         raise ProjectError(f"{where}: style file is damaged ({exc!r}); extract the style again") from None
 
 
+_POSITION_SHAPES = {"direction": (None, 3), "length_ratio": (None,), "neutral_direction": (None, 3),
+                    "mean_neutral": (3,), "mean_styled": (3,), "rest_direction": (3,)}
+
+
+def _array(value: Any, shape: tuple[int | None, ...], what: str) -> np.ndarray:
+    """A finite float array of the given shape (None: any length); ValueError names ``what``."""
+    a = np.array(value, dtype=float)
+    if a.ndim != len(shape) or any(n is not None and n != m for n, m in zip(shape, a.shape)) \
+            or not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: expected finite numbers of shape {list(shape)}, got shape {list(a.shape)}")
+    return a
+
+
 def _group_from(name: str, g: dict[str, Any]) -> GroupStyle:
     pos = amp = None
     if g.get("position"):
-        pos = PositionalFeature(**{k: np.array(v) for k, v in g["position"].items()})
+        at = f"groups.{name}.position"
+        pos = PositionalFeature(**{k: _array(v, _POSITION_SHAPES[k], f"{at}.{k}") if k in _POSITION_SHAPES
+                                   else v for k, v in g["position"].items()})
+        if not len(pos.direction) == len(pos.length_ratio) == len(pos.neutral_direction) > 0:
+            raise ValueError(f"{at}: direction, length_ratio and neutral_direction need the same frames")
     if g.get("amplitude"):
-        a = g["amplitude"]
-        joints = tuple(JointAmplitude(j["joint"], np.array(j["axis_local"]), np.array(j["ref_rot"]),
-                                      j["range_neutral_rad"], j["range_styled_rad"],
-                                      j["mid_neutral_rad"], j["mid_styled_rad"]) for j in a["joints"])
-        amp = AmplitudeFeature(a["ratio"], a["offset_rad"], a["offset_relative"],
-                               np.array(a["axis_heading"]), joints)
+        a, at = g["amplitude"], f"groups.{name}.amplitude"
+        joints = tuple(JointAmplitude(j["joint"], _array(j["axis_local"], (3,), f"{at}.axis_local"),
+                                      _array(j["ref_rot"], (4,), f"{at}.ref_rot"),
+                                      float(j["range_neutral_rad"]), float(j["range_styled_rad"]),
+                                      float(j["mid_neutral_rad"]), float(j["mid_styled_rad"])) for j in a["joints"])
+        amp = AmplitudeFeature(float(a["ratio"]), float(a["offset_rad"]), float(a["offset_relative"]),
+                               _array(a["axis_heading"], (3,), f"{at}.axis_heading"), joints)
     window = tuple(g["window_s"]) if g.get("window_s") else None
     return GroupStyle(name, tuple(g["joints"]), tuple(g["features"]), g.get("base"), g.get("lead"),
                       window, pos, amp)
