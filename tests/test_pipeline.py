@@ -335,15 +335,6 @@ def test_held_posture_moves_by_the_source_angle(demo, name):
         assert tgt == pytest.approx(src, abs=3.0), (lk.source, lk.target, src, tgt)
 
 
-@per_example(
-    angry_human=(
-        "report.posture_shift_source_deg of arm_L -> arm_l is 15.7 deg, measured on the source rows "
-        "as sampled through the time map, while the source clips' own shift (mean stylized vs mean "
-        "neutral arm direction) is 8.0 deg and the target moves 9.8 deg: the sampled neutral rows' "
-        "mean is not the neutral clip's mean that the alignment M uses"),
-    angry_trex="report says 4.3 deg for arm_R (a 34-frame target samples part of the source); the clips' shift is 8.4 deg",
-    sad_fox="report says 2.9 deg for the head (an 18-frame target samples part of the source); the clips' shift is 8.2 deg",
-)
 def test_reported_source_posture_shift_is_the_source_clips_shift(demo, name):
     """The report's posture_shift_source_deg agrees within 3° with the source clips' own stylized-vs-neutral shift."""
     d = demo[name]

@@ -143,7 +143,7 @@ def _print_report(report: dict[str, Any], title: str) -> None:
             f"{p['mean_rel']:.2%}" if p else "-", f"{p['max_rel']:.2%}" if p else "-",
             f"{p['angle_correlation']:.2f}" if p else "-",
             f"{p['posture_shift_source_deg']:.1f} / {p['posture_shift_target_deg']:.1f}" if p else "-",
-            f"{a['requested_ratio']:.2f} / {a['achieved_ratio']:.2f}" if a else "-",
+            f"{a['requested_ratio']:.2f} / {a['achieved_ratio']:.2f}" if a and a["achieved_ratio"] else "-",
         )
     out.print(table)
     out.print(

@@ -181,6 +181,8 @@ def _same_leg(
     (lra, fba), (lrb, fbb) = _side(skeleton.names[a]), _side(skeleton.names[b])
     if (lra and lrb and lra != lrb) or (fba and fbb and fba != fbb):
         return False
+    if skeleton.common_ancestor(a, b) == 0:
+        return False  # limbs that only meet at the root are different legs (a spider's eight)
     if ref is None:
         # No usable pose: only a split close below a common ancestor.
         ca = skeleton.common_ancestor(a, b)

@@ -88,7 +88,11 @@ def _link_report(lk: GroupLink, tgt: Character, out: Character, state: SolveStat
             "direction_only": c.length_weight < 1.0,
             "angle_correlation": metrics.correlation(metrics.rv_angle_from_start(rv_out),
                                                      metrics.rv_angle_from_start(src_s)),
-            "posture_shift_source_deg": metrics.angle_between_deg(mean_direction(src_s), mean_direction(src_n)),
+            # The source's held posture over its whole clips (what the style is), and as sampled
+            # under this target's time map (what a short target clip could see of it).
+            "posture_shift_source_deg": metrics.angle_between_deg(*lk.source_posture_shift),
+            "posture_shift_source_sampled_deg": metrics.angle_between_deg(mean_direction(src_s),
+                                                                          mean_direction(src_n)),
             "posture_shift_target_deg": metrics.angle_between_deg(mean_direction(unit(rv_out)),
                                                                   mean_direction(unit(rv_in))),
         }

@@ -158,6 +158,7 @@ class GroupLink:
     requested_ratio: float | None = None
     source_rv_styled: np.ndarray | None = None  # [F, 3] source RV dirs at target frames
     source_rv_neutral: np.ndarray | None = None
+    source_posture_shift: tuple[np.ndarray, np.ndarray] | None = None  # clip means: styled, neutral
 
 
 @dataclass
@@ -273,6 +274,7 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
         src_mean = gs.position.rest_direction if mp.align == "rest" else gs.position.mean_neutral
         tgt_mean = rest_rv_direction(sk, g.base, g.lead) if mp.align == "rest" else mean_direction(rv_t)
         link.alignment = alignment(src_mean, tgt_mean, tuple(mp.rotate), reflect)
+        link.source_posture_shift = (gs.position.mean_styled, gs.position.mean_neutral)
         link.source_rv_styled = unit(sample_source(gs.position.direction, tmap, times, style.fps))
         link.source_rv_neutral = unit(sample_source(gs.position.neutral_direction, tmap, times, style.fps))
         ratio = sample_source(gs.position.length_ratio, tmap, times, style.fps)
