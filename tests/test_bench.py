@@ -138,7 +138,7 @@ def test_quick_bench_edit_loop_changes_the_result(quick_rows):
     trex = next(r for r in quick_rows if r["case"] == "trex")
     el = trex["edit_loop"]
     assert el["case"] == "trex" and el["group"] == "head" and el["joints_edited"] == 4
-    assert el["seconds"] > 0 and el["ms"] == pytest.approx(1e3 * el["seconds"])
+    assert el["seconds"] > 0 and el["ms"] == pytest.approx(1e3 * el["seconds"]) and el["cpu_ms"] > 0
     assert el["output_change_deg"] > 0.01  # the stiffness edit is not a no-op
 
 

@@ -338,8 +338,8 @@ def edit_loop_seconds(case: str = "trex", group: str | None = None, repeats: int
     base (4x there, 1x at its end): a uniform scaling of a group that is solved on its own would
     leave the least-norm solution unchanged, this one does change it (``output_change_deg``: the
     largest joint-rotation change between consecutive edits' outputs). ``seconds``: the median
-    time of one edit (stiffness write + solve); ``with_report_seconds`` adds the quality report
-    the studio shows after each solve.
+    time of one edit (stiffness write + solve), ``cpu_ms`` its CPU time; ``with_report_seconds``
+    adds the quality report the studio shows after each solve.
     """
     c = get_case(case)
     project = case_project(c)
@@ -358,13 +358,14 @@ def _edit_loop(case: Case, setup: Setup, project: Project, previous: Motion, gro
     joints = setup.groups[group].joints
     uniform = setup.problem.stiffness[joints].copy()
     graded = uniform * np.linspace(4.0, 1.0, len(joints))
-    times, with_report, change = [], [], 0.0
+    times, cpu, with_report, change = [], [], [], 0.0
     try:
         for i in range(max(1, repeats)):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             setup.problem.stiffness[joints] = graded if i % 2 == 0 else uniform
             result = transfer(setup, project.solve)
             t1 = time.perf_counter()
+            cpu.append(time.process_time() - c0)
             quality_report(setup, result, {})
             t2 = time.perf_counter()
             times.append(t1 - t0)
@@ -375,6 +376,7 @@ def _edit_loop(case: Case, setup: Setup, project: Project, previous: Motion, gro
         setup.problem.stiffness[joints] = uniform
     return {"case": case.name, "group": group, "joints_edited": len(joints),
             "seconds": statistics.median(times), "ms": 1e3 * statistics.median(times),
+            "cpu_ms": 1e3 * statistics.median(cpu),
             "with_report_seconds": statistics.median(with_report), "repeats": len(times),
             "output_change_deg": change}
 
