@@ -335,6 +335,7 @@ def test_held_posture_moves_by_the_source_angle(demo, name):
         assert tgt == pytest.approx(src, abs=3.0), (lk.source, lk.target, src, tgt)
 
 
+@per_example()
 def test_reported_source_posture_shift_is_the_source_clips_shift(demo, name):
     """The report's posture_shift_source_deg agrees within 3° with the source clips' own stylized-vs-neutral shift."""
     d = demo[name]
@@ -383,9 +384,9 @@ def test_spider_detected_feet_stay_planted(demo):
         assert np.linalg.norm(after[c, f] - before[c, f], axis=-1).max() < 0.01 * size
 
 
-@xfail("contacts._same_leg merges Leg_L2_Foot into Leg_L3_Foot (both labelled 'L', 0.105 x size "
-       "apart < SAME_LEG_DIST 0.15), so find_feet_in_motion returns 7 of the 8 feet; the unplanted "
-       "L2 foot slides 11.9 units/s during its stance (input 4e-10) as the root turns")
+@xfail("all eight feet are found and held, but with root: rotate each slides about 0.097 units/s "
+       "during its stance (input 4e-10), just above 1e-3 x size (0.092): the damped solve leaves "
+       "~0.1% of the leg length of foot error")
 def test_spider_keeps_all_eight_feet_planted(demo):
     """All eight spider feet stay planted: each slides < 1e-3 × size per second during its stance in the input."""
     from stylegraft.contacts import detect_contacts
