@@ -105,7 +105,7 @@ def per_example(**failing: str):
 
 
 # -- the whole demo ---------------------------------------------------------------------------------
-def test_every_example_runs_and_the_demo_takes_under_a_minute(demo):
+def test_every_example_runs_and_writes_its_outputs(demo):
     """All seven examples of the paper finish, each writing its output and report (time: `stylegraft demo`)."""
     assert sorted(demo) == sorted(NAMES)
     for d in demo.values():
