@@ -90,7 +90,10 @@ def positional_feature(
     mean_len = np.linalg.norm(rv_n, axis=-1).mean()
     if mean_len <= 0:
         raise SolveError("the representative vector has zero length in the neutral clip")
-    neutral_at = sample_rows(unit(rv_n), neutral_frame_of_styled)
+    # The neutral clip loops under the stylized one: bridge where its frame index wraps back.
+    seams = np.nonzero(np.diff(neutral_frame_of_styled) < 0)[0] + 1
+    neutral_at = bridge_seams(sample_rows(unit(rv_n), neutral_frame_of_styled), seams,
+                              max(1, int(round(0.5 * fps))))
     return PositionalFeature(
         direction=unit(rv_s),
         length_ratio=np.linalg.norm(rv_s, axis=-1) / mean_len,
@@ -210,6 +213,29 @@ def sample_rows(x: np.ndarray, frames: np.ndarray) -> np.ndarray:
         a = (f - i0).reshape((-1,) + (1,) * (x.ndim - 1))
         return (1 - a) * x[i0] + a * x[i1]
     return CubicSpline(np.arange(len(x)), x, axis=0)(f)
+
+
+def bridge_seams(rows: np.ndarray, seams: np.ndarray, half: int) -> np.ndarray:
+    """Replace the rows within ``half`` frames of each seam by a C1 cubic Hermite bridge.
+
+    A seam is where a looping clip wraps from its end back to its start; no captured clip is a
+    perfect loop, so the rows on the two sides do not meet.
+    """
+    rows = rows.copy()
+    for seam in seams:
+        a, b = max(1, seam - half), min(len(rows) - 2, seam + half)
+        if b > a:
+            rows[a : b + 1] = _hermite(rows[a], rows[a] - rows[a - 1], rows[b], rows[b + 1] - rows[b], b - a)
+    return rows
+
+
+def _hermite(p0: np.ndarray, m0: np.ndarray, p1: np.ndarray, m1: np.ndarray, n: int) -> np.ndarray:
+    """Cubic Hermite from p0 to p1 over n frames, matching per-frame slopes m0, m1 (C1 seam)."""
+    t = np.linspace(0.0, 1.0, n + 1).reshape((-1,) + (1,) * p0.ndim)
+    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+    return h00 * p0 + h10 * n * m0 + h01 * p1 + h11 * n * m1
+
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,6 +27,7 @@ from .features import (
     joint_angle,
     mean_rotation,
     positional_feature,
+    bridge_seams,
     range_and_midpoint,
     sample_rows,
 )
@@ -243,21 +244,8 @@ def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray,
         return rows
     loop = np.floor(tmap.unwrapped(times_s) / tmap.source_duration)
     seams = np.nonzero(np.diff(loop) != 0)[0] + 1
-    half = max(1, int(round(LOOP_BRIDGE_S * fps)))
-    for seam in seams:
-        a, b = max(1, seam - half), min(len(rows) - 2, seam + half)
-        if b <= a:
-            continue
-        rows[a : b + 1] = _hermite(rows[a], rows[a] - rows[a - 1], rows[b], rows[b + 1] - rows[b], b - a)
+    return bridge_seams(rows, seams, max(1, int(round(LOOP_BRIDGE_S * fps))))
     return rows
-
-
-def _hermite(p0: np.ndarray, m0: np.ndarray, p1: np.ndarray, m1: np.ndarray, n: int) -> np.ndarray:
-    """Cubic Hermite from p0 to p1 over n frames, matching per-frame slopes m0, m1 (C1 seam)."""
-    t = np.linspace(0.0, 1.0, n + 1).reshape((-1,) + (1,) * p0.ndim)
-    h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-    h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
-    return h00 * p0 + h10 * n * m0 + h01 * p1 + h11 * n * m1
 
 
 def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
