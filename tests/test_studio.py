@@ -10,6 +10,7 @@ import shutil
 import socket
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -241,6 +242,15 @@ def _click_joint(page, studio: Studio, slot: str, joint: str) -> None:
     raise AssertionError(f"could not click {joint} on {slot}: {hit}")
 
 
+def _shot(page, path: Path) -> None:
+    """A screenshot as evidence; software WebGL on a loaded 2-core machine can take a while, and a
+    picture that cannot be taken in two minutes is reported, not a failure of the studio."""
+    try:
+        page.screenshot(path=str(path), timeout=120_000)
+    except Exception as exc:  # noqa: BLE001 - playwright's TimeoutError
+        warnings.warn(f"screenshot {path.name} not taken: {exc}", stacklevel=2)
+
+
 def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path: Path) -> None:
     """Load, group by clicking joints on both characters, map, solve, play, save; the saved YAML
     run by the pipeline writes the same output; broken and outside files show their error."""
@@ -265,7 +275,7 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
         page.get_by_role("button", name="Load clips").click()
         page.get_by_text(shown).first.wait_for()
     assert not studio.clips
-    page.screenshot(path=str(shots / "broken.png"))
+    _shot(page, shots / "broken.png")
     lap("broken and outside files refused")
 
     # pick the neutral clip from the folder listing, load the three clips
@@ -277,7 +287,7 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     studio.seek(0.0)
     studio.frame_camera(_client(studio))
     time.sleep(1.0)
-    page.screenshot(path=str(shots / "three_characters.png"))
+    _shot(page, shots / "three_characters.png")
     lap("three clips loaded")
 
     # a source group by clicking joints on the stylized source
@@ -319,10 +329,10 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     page.mouse.move(5, 700)  # no tooltip over the panel
     studio.frame_camera(_client(studio))
     time.sleep(1.0)
-    page.screenshot(path=str(shots / "groups.png"))
+    _shot(page, shots / "groups.png")
     _tab(page, "Groups")
     _look_at(studio, studio.nodes["target"].joint_position(head), (0.9, 0.55, 1.1))
-    page.screenshot(path=str(shots / "grouped_dragon.png"))
+    _shot(page, shots / "grouped_dragon.png")
     if os.environ.get("STYLEGRAFT_DOCS_SCREENSHOT"):
         DOCS_IMAGE.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(shots / "grouped_dragon.png", DOCS_IMAGE)
