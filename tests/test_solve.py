@@ -317,3 +317,22 @@ def test_relative_position_moves_the_lead_relative_to_its_base():
     assert err.mean() <= 0.3 and err.max() <= 0.9
     before = np.linalg.norm(pos[:, A_TIP] - pos[:, A[0]] - rv, axis=-1)
     assert before.mean() > 5.0
+
+
+def test_partial_resolve_after_a_stiffness_edit_equals_a_full_solve():
+    """The edit loop's partial re-solve (only the edited group's blocks) gives exactly the full solve's motion."""
+    from stylegraft import bench
+    from stylegraft.transfer import build_problem, extract_style, retransfer, transfer
+
+    case = bench.get_case("trex")
+    project = bench.case_project(case)
+    neutral, styled = bench.source_clips(case.style)
+    style = extract_style(neutral, styled, project.source.groups, project.timing, 0.05)
+    setup = build_problem(style, bench.make_creature(case.creature, frames=240), project.target,
+                          project.mapping, project.timing, project.solve)
+    first = transfer(setup, project.solve)
+    joints = setup.groups["head"].joints
+    setup.problem.stiffness[joints] *= np.linspace(4.0, 1.0, len(joints))
+    full, part = transfer(setup, project.solve), retransfer(setup, project.solve, first, joints)
+    assert np.abs(full.motion.rot_local - first.motion.rot_local).max() > 1e-3  # the edit matters
+    np.testing.assert_allclose(part.motion.rot_local, full.motion.rot_local, atol=1e-10)

@@ -56,7 +56,7 @@ from .project import Project, project_from_dict
 from .report import quality_report
 from .skeleton import Skeleton
 from .solve import SolveResult
-from .transfer import Setup, build_problem, extract_style, transfer
+from .transfer import Setup, build_problem, extract_style, retransfer, transfer
 
 ERROR_MEAN_TARGET = 0.01  # the pipeline's constraint targets (solve.tolerance, max_tolerance)
 ERROR_MAX_TARGET = 0.03
@@ -300,7 +300,7 @@ def bench_case(case: Case, repeats: int = 5, edit_repeats: int | None = None) ->
         "load_average": _load(),
     }
     if edit_repeats is None or edit_repeats > 0:
-        row["edit_loop"] = _edit_loop(case, runs[-1].setup, project, runs[-1].result.motion,
+        row["edit_loop"] = _edit_loop(case, runs[-1].setup, project, runs[-1].result,
                                       None, edit_repeats or repeats)
     return row
 
@@ -333,7 +333,8 @@ def edit_loop_seconds(case: str = "trex", group: str | None = None, repeats: int
 
     The style (features) and the built :class:`~stylegraft.transfer.Setup` (constraints, time
     map, feet) are built once and kept, since neither depends on stiffness; each edit writes new
-    values into ``setup.problem.stiffness`` for the group's joints and calls ``transfer`` again.
+    values into ``setup.problem.stiffness`` for the group's joints and calls ``retransfer``, which
+    solves only the blocks those joints belong to (the result equals a full ``transfer``).
     The edits alternate between the group's own stiffness and a profile stiffest at the group's
     base (4x there, 1x at its end): a uniform scaling of a group that is solved on its own would
     leave the least-norm solution unchanged, this one does change it (``output_change_deg``: the
@@ -348,22 +349,24 @@ def edit_loop_seconds(case: str = "trex", group: str | None = None, repeats: int
     style = extract_style(neutral, styled, project.source.groups, project.timing,
                           project.solve.feature_smoothing_s)
     setup = build_problem(style, target, project.target, project.mapping, project.timing, project.solve)
-    first = transfer(setup, project.solve).motion  # the solve before any edit
+    first = transfer(setup, project.solve)  # the solve before any edit
     return _edit_loop(c, setup, project, first, group, repeats)
 
 
-def _edit_loop(case: Case, setup: Setup, project: Project, previous: Motion, group: str | None,
+def _edit_loop(case: Case, setup: Setup, project: Project, first_result: SolveResult, group: str | None,
                repeats: int) -> dict[str, Any]:
     group = group or EDIT_GROUP.get(case.name) or next(iter(case.target_groups))
     joints = setup.groups[group].joints
     uniform = setup.problem.stiffness[joints].copy()
     graded = uniform * np.linspace(4.0, 1.0, len(joints))
     times, cpu, with_report, change = [], [], [], 0.0
+    solved, previous = first_result, first_result.motion
     try:
         for i in range(max(1, repeats)):
             c0, t0 = time.process_time(), time.perf_counter()
             setup.problem.stiffness[joints] = graded if i % 2 == 0 else uniform
-            result = transfer(setup, project.solve)
+            result = retransfer(setup, project.solve, solved, joints)
+            solved = result
             t1 = time.perf_counter()
             cpu.append(time.process_time() - c0)
             quality_report(setup, result, {})

@@ -426,3 +426,32 @@ def solve(problem: Problem, options: SolveOptions | None = None,
     result.motion = m.with_rotations(quat.make_continuous(rot))
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def resolve(problem: Problem, previous: SolveResult, changed_joints: np.ndarray,
+            options: SolveOptions | None = None) -> SolveResult:
+    """Solve again after the stiffness of ``changed_joints`` changed (the studio's edit loop).
+
+    Only the blocks whose joints changed, and the blocks those carry along, are solved again;
+    every other joint keeps its previous solution, which stays exact because blocks are
+    independent systems. The re-solved blocks start from the original motion (the least-norm
+    objective is a displacement from it) with the kept joints at their previous rotations.
+    """
+    red = Reduced.of(problem)
+    blocks = partition(red.constraints, red.var, red.stiffness, red.ancestors)
+    changed = set(np.nonzero(np.isin(red.joints, changed_joints))[0].tolist())
+    redo = [b for b in blocks if changed.intersection(b.var_joints.tolist())]
+    for b in blocks:  # drivers come first, so one pass collects everything they carry
+        if b not in redo and any(red.ancestors[p, j] for r in redo for j in r.var_joints
+                                 for c in b.constraints for p in _points(c)):
+            redo.append(b)
+    if not redo:
+        return previous
+    keep = np.setdiff1d(red.joints[red.var], red.joints[np.concatenate([b.var_joints for b in redo])])
+    start = problem.motion.rot_local.copy()
+    start[:, keep] = previous.motion.rot_local[:, keep]
+    redo_names = {c.name for b in redo for c in b.constraints}
+    sub = Problem(problem.motion.with_rotations(start),
+                  [c for c in problem.constraints if c.name in redo_names],
+                  problem.stiffness, problem.locked)
+    return solve(sub, options)

@@ -46,7 +46,7 @@ from .groups import (
 )
 from .kinematics import forward
 from .motion import Motion
-from .solve import Problem, SolveOptions, SolveResult, solve
+from .solve import Problem, SolveOptions, SolveResult, resolve, solve
 
 
 @dataclass(eq=False)
@@ -402,10 +402,19 @@ def _foot_constraints(problem: Problem, tgt: Character, feet: list[int], contact
     return out
 
 
+def solve_options(solve_spec: Any) -> SolveOptions:
+    step = 1 if solve_spec.subsample == "auto" else int(solve_spec.subsample)
+    return SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations, min_spacing=2 * step,
+                        priority=solve_spec.priority)
+
+
+def retransfer(setup: Setup, solve_spec: Any, previous: SolveResult, changed_joints: np.ndarray) -> SolveResult:
+    """Solve again after ``setup.problem.stiffness`` changed at ``changed_joints`` (the edit loop):
+    only the affected blocks are solved; the result equals a full :func:`transfer`."""
+    return resolve(setup.problem, previous, np.asarray(changed_joints), solve_options(solve_spec))
+
+
 def transfer(setup: Setup, solve_spec: Any, progress=None) -> SolveResult:
     """§5.3: solve the built problem."""
-    step = 1 if solve_spec.subsample == "auto" else int(solve_spec.subsample)
-    opts = SolveOptions(levels=solve_spec.levels, iterations=solve_spec.iterations, min_spacing=2 * step,
-                        priority=solve_spec.priority)
-    return solve(setup.problem, opts, progress=progress)
+    return solve(setup.problem, solve_options(solve_spec), progress=progress)
 
