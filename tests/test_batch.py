@@ -282,3 +282,16 @@ def test_plan_is_the_cross_product(inputs):
                and j.target.name == "dragon_70.bvh")
     assert job.output == inputs / "out" / "dragon" / "dragon_70_angry.bvh"
     assert plan.command(job)[:2] == ["stylegraft", "transfer"] and "--mapping" in plan.command(job)
+
+
+def test_cli_batch_prints_table_or_json_and_exits_1_on_failures(inputs, cluster):
+    """`stylegraft batch`: a summary table (or --json), and exit code 1 when any job failed."""
+    res = runner.invoke(app, ["batch", str(inputs / "batch.yaml"), "--scheduler", cluster, "--json"])
+    assert res.exit_code == 1, res.output
+    summary = json.loads(res.stdout)
+    assert summary["counts"]["total"] == 44 and summary["counts"]["failed"] == 8
+    assert all(j["command"][:2] == ["stylegraft", "transfer"] for j in summary["jobs"])
+    res = runner.invoke(app, ["batch", str(inputs / "batch.yaml"), "--scheduler", cluster])
+    assert res.exit_code == 1 and "44 jobs: " in res.stdout and "up to date" in res.stdout
+    res = runner.invoke(app, ["batch", str(inputs / "batch.yaml"), "--scheduler", cluster, "--quiet"])
+    assert res.exit_code == 1 and res.stdout == ""
