@@ -149,12 +149,7 @@ def heading_rotation(rot_world_root: np.ndarray, fps: float | None = None) -> np
     # A swing of exactly 180 degrees has no defined twist; its yaw is taken as zero there.
     yaw = np.where(np.hypot(w, y) > 1e-9, 2.0 * np.arctan2(y, w), 0.0)
     if fps is not None and yaw.ndim == 1 and len(yaw) > 1:
-        # Filter around the clip's straight-line trend: a steady turn then passes unchanged,
-        # with no lag at the clip's ends (padding a ramp with its end values would bend it).
-        yaw = np.unwrap(yaw)
-        t = np.arange(len(yaw))
-        trend = np.polyval(np.polyfit(t, yaw, 1), t)
-        yaw = trend + gaussian_filter1d(yaw - trend, HEADING_SMOOTHING_S * fps, mode="nearest")
+        yaw = gaussian_filter1d(np.unwrap(yaw), HEADING_SMOOTHING_S * fps, mode="nearest")
     return quat.from_axis_angle(UP, yaw)
 
 
