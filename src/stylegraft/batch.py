@@ -603,12 +603,12 @@ def job_task(style: dict[str, Any], target: str, project: Project, output: str,
     if style.get("status") == "failed":
         return {"status": "failed", "retry": style.get("retry", False),
                 "error": f"style {style_name!r} could not be extracted: {style['error']}"}
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         run = transfer_files(style["path"], target, project, output, animation=animation)
     except Exception as exc:  # noqa: BLE001 - one job's failure is recorded; the others go on
         return _failure(exc)
-    return {"status": "done", "seconds": time.perf_counter() - t0,
+    return {"status": "done", "seconds": time.perf_counter() - t0, "cpu_s": time.process_time() - cpu0,
             "outputs": {str(p): file_sha256(p) for p in run.outputs},
             "quality": quality_numbers(run.report), "worker": f"{platform.node()}:{os.getpid()}"}
 
@@ -663,9 +663,11 @@ class JobOutcome:
     ran: bool  # whether this run executed it
     error: str | None = None
     quality: dict[str, Any] | None = None
-    seconds: float | None = None
+    seconds: float | None = None  # wall time of the job on its worker
+    cpu_s: float | None = None  # CPU time of the job (below seconds: the worker waited for a CPU)
     report: str | None = None
     command: list[str] = field(default_factory=list)
+    worker: str | None = None  # host:pid of the worker process that ran it
 
 
 @dataclass
@@ -935,6 +937,7 @@ def _execute(plan: Plan, to_run: list[Job], outcomes: dict[int, JobOutcome], rel
         entry: dict[str, Any] = {"key": job.key, "status": answer["status"]}
         if answer["status"] == "done":
             out.quality, out.seconds, out.report = answer["quality"], answer["seconds"], str(job.report)
+            out.worker, out.cpu_s = answer.get("worker"), answer.get("cpu_s")
             entry.update(quality=answer["quality"], seconds=answer["seconds"],
                          outputs={os.path.relpath(p, plan.output_dir): s for p, s in answer["outputs"].items()})
             status.done += 1
