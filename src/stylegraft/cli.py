@@ -454,7 +454,9 @@ def studio(
 def main() -> None:
     """Console entry point: user errors become one line and exit code 2."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # click returns (not raises) typer.Exit codes here
+        if isinstance(code, int) and code:
+            raise SystemExit(code)
     except StylegraftError as exc:
         from rich.markup import escape
 
