@@ -258,18 +258,6 @@ def test_limb_chains_with_a_tail_and_a_stub():
     assert len(chains) == 7
 
 
-def test_levels_by_hand(biped):
-    """Level k holds exactly the joints of depth k."""
-    assert [lv.tolist() for lv in biped.levels] == [
-        [0],
-        [1, 11, 14],
-        [2, 12, 15],
-        [3, 5, 8, 13, 16],
-        [4, 6, 9],
-        [7, 10],
-    ]
-
-
 def test_height(biped):
     """Largest rest-pose extent: y from foot (0.1) to head (1.85); degenerate cases give 1."""
     assert biped.height() == pytest.approx(1.75, abs=1e-12)
@@ -304,7 +292,7 @@ def test_distance_and_path_on_random_trees(sk, data):
 @PROPS
 @given(sk=trees())
 def test_tree_queries_on_random_trees(sk):
-    """depth, chain_to_root, subtree, leaves and levels agree with their definitions."""
+    """depth, chain_to_root, subtree and leaves agree with their definitions."""
     n = len(sk)
     for j in range(n):
         chain = sk.chain_to_root(j)
@@ -314,11 +302,6 @@ def test_tree_queries_on_random_trees(sk):
         assert sk.subtree(j).tolist() == expected_sub
     is_parent = set(sk.parents[1:].tolist())
     assert sk.leaves.tolist() == [j for j in range(n) if j not in is_parent]
-    levels = sk.levels
-    assert sorted(np.concatenate(levels).tolist()) == list(range(n))  # a partition
-    for k, lv in enumerate(levels):
-        assert len(lv) > 0 and np.all(sk.depth[lv] == k)
-    assert len(levels) == sk.depth.max() + 1
     for chain in sk.limb_chains():
         assert chain[-1] in sk.leaves
         assert all(sk.parents[y] == x for x, y in itertools.pairwise(chain))

@@ -157,6 +157,15 @@ def _print_report(report: dict[str, Any], title: str) -> None:
                   f"(tolerance {u['tolerance_mean']:.4g}/{u['tolerance_max']:.4g}), missed by {u['missed_by']:.4g}")
 
 
+def _show_run(result: Any, title: str, as_json: bool, quiet: bool) -> None:
+    """A transfer's report: JSON for scripts, or the table and the files written."""
+    if as_json:
+        _print_json(result.report)
+    elif not quiet:
+        _print_report(result.report, title)
+        out.print("wrote " + ", ".join(str(p) for p in result.outputs))
+
+
 @app.command()
 def run(
     project_file: Annotated[Path, typer.Argument(help="The project YAML.")],
@@ -169,11 +178,7 @@ def run(
     project = load_project(_existing(project_file))
     with _progress(quiet or as_json, "solving") as progress:
         result = _pipeline().run_project(project, progress=progress, preview=not no_preview)
-    if as_json:
-        _print_json(result.report)
-    elif not quiet:
-        _print_report(result.report, project_file.name)
-        out.print("wrote " + ", ".join(str(p) for p in result.outputs))
+    _show_run(result, project_file.name, as_json, quiet)
 
 
 @app.command()
@@ -206,11 +211,7 @@ def transfer_cmd(
     with _progress(quiet or as_json, "solving") as progress:
         result = _pipeline().transfer_files(_existing(style), _existing(target), project, output,
                                          animation=animation, progress=progress)
-    if as_json:
-        _print_json(result.report)
-    elif not quiet:
-        _print_report(result.report, target.name)
-        out.print("wrote " + ", ".join(str(p) for p in result.outputs))
+    _show_run(result, target.name, as_json, quiet)
 
 
 @app.command()

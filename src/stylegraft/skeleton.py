@@ -110,11 +110,6 @@ class Skeleton:
         return d
 
     @cached_property
-    def levels(self) -> tuple[np.ndarray, ...]:
-        """Joint indices grouped by depth: lets kinematics batch all joints of one level."""
-        return tuple(np.nonzero(self.depth == k)[0] for k in range(int(self.depth.max()) + 1))
-
-    @cached_property
     def leaves(self) -> np.ndarray:
         return np.array([j for j, k in enumerate(self.children) if not k], dtype=np.int64)
 
@@ -189,6 +184,11 @@ class Skeleton:
 
     def height(self) -> float:
         """Rest-pose extent along the largest axis: the scale for tolerances."""
+        return self._rest_extent
+
+    @cached_property
+    def _rest_extent(self) -> float:
+        # Cached: groups, constraints and reports all ask for it, and each answer is a full FK.
         from .kinematics import rest_positions
 
         pos = rest_positions(self)
