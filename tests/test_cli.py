@@ -235,10 +235,6 @@ def test_bad_yaml_key_is_one_line_with_the_key_path_and_a_suggestion(monkeypatch
     assert "solve.levles" in line and "did you mean 'levels'" in line
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "project.validation_problems reports a misspelt *required* key twice: 'target.groups: this key "
-    "is required but missing' and 'target.grups: key 'grups' is not in target; did you mean "
-    "'groups'?', so the error is 3 lines (a '2 problems' header and both) instead of one"))
 def test_misspelt_required_key_is_one_line(monkeypatch, capsys, workdir):
     """A misspelt required key (``target.grups``) is one line suggesting ``groups`` (not also 'groups is missing')."""
     human_target(workdir)

@@ -953,7 +953,11 @@ def validation_problems(
 ) -> list[str]:
     """Each error of ``err`` (raised validating ``model``) as ``key.path: what is wrong; what to do``."""
     out: list[str] = []
-    for e in err.errors():
+    errors = err.errors()
+    misspelt = _misspelt_required(errors, model)
+    for e in errors:
+        if e["type"] == "missing" and tuple(e["loc"]) in misspelt:
+            continue  # the misspelt key's own line already says "did you mean"
         base = prefix + tuple(e["loc"])
         if e["type"] == _ERR and "problems" in (e.get("ctx") or {}):
             items = [(base + tuple(sub), msg) for sub, msg in e["ctx"]["problems"]]
@@ -964,6 +968,26 @@ def validation_problems(
             if line not in out:
                 out.append(line)
     return out
+
+
+def _misspelt_required(errors: list[dict[str, Any]], model: type[BaseModel]) -> set[Loc]:
+    """Locations of missing keys that an unknown sibling key is a misspelling of (``grups`` → ``groups``).
+
+    Reporting both "groups is missing" and "grups is unknown" says one mistake twice.
+    """
+    missing = {tuple(e["loc"]) for e in errors if e["type"] == "missing"}
+    found: set[Loc] = set()
+    for e in errors:
+        loc = tuple(e["loc"])
+        if e["type"] != "extra_forbidden" or not loc:
+            continue
+        parent = _type_at(model, loc[:-1])
+        if not (isinstance(parent, type) and issubclass(parent, BaseModel)):
+            continue
+        for close in difflib.get_close_matches(str(loc[-1]), _model_keys(parent), n=3, cutoff=0.5):
+            if loc[:-1] + (close,) in missing:
+                found.add(loc[:-1] + (close,))
+    return found
 
 
 def _project_error(name: str, problems: list[str]) -> ProjectError:
