@@ -244,7 +244,7 @@ def jitter(d: Done) -> float:
     return metrics.jitter_ratio(d.after.pos_world, d.before.pos_world, d.target.fps)
 
 
-@per_example(angry_human="jitter (mean jerk) of the output is 1.75x the target's neutral input (> 1.5x)")
+@per_example()
 def test_jitter_is_at_most_one_and_a_half_times_the_input(demo, name):
     """Mean jerk of the output is ≤ 1.5× that of the target's neutral input."""
     d = demo[name]

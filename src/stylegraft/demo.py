@@ -94,10 +94,13 @@ EXAMPLES = [
     ),
     Example(
         "angry-human", "angry", "human",
-        {"head": HUMAN_HEAD, "arm_L": HUMAN_REACH_L, "arm_R": HUMAN_REACH_R, "torso": HUMAN_TORSO},
+        # The arms carry the anger as angle amplitude (§4.4: anger extends the swing, 1.5-1.9x
+        # here). Copying the angry arms' positions instead is 1.71x as jerky as the target's
+        # input, because the angry clip itself is 2.37x as jerky as the neutral one.
+        {"head": HUMAN_HEAD, "arm_L": HUMAN_SWING_L, "arm_R": HUMAN_SWING_R, "torso": HUMAN_TORSO},
         {"head": {"joints": ["spine_03", "neck_01", "head"]},
-         "arm_l": {"joints": ["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"]},
-         "arm_r": {"joints": ["clavicle_r", "upperarm_r", "lowerarm_r", "hand_r"]},
+         "arm_l": {"joints": ["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"], "features": ["amplitude"]},
+         "arm_r": {"joints": ["clavicle_r", "upperarm_r", "lowerarm_r", "hand_r"], "features": ["amplitude"]},
          "torso": {"joints": ["pelvis", "spine_01", "spine_02", "spine_03"]}},
         [{"source": "head", "target": "head"},
          {"source": "arm_L", "target": "arm_l"},
