@@ -30,6 +30,13 @@ scales. For uniform scale this is exact for every pose. What cannot be represent
 - **scale animation** is ignored: channels equal to the rest scale lose nothing, others raise a
   ``UserWarning`` and keep the rest scale. Morph-target weights are not read.
 
+**Skinned mesh.** :func:`read_skinned_mesh` returns the triangles drawn with that skin, their
+joints as indices of the skeleton above (not node ids) and the skeleton's bind pose, in the same
+scale-free world frame: glTF skins with scaled joint matrices ``M_j = G_j S_j``, so the reader
+folds each joint's world scale ``S_j`` into its inverse bind matrix and takes vertices into the
+world with the mesh node's matrix (any matrix common to all joints cancels out). The bind pose
+need not be the rest pose (the dinosaurs' translated joints differ); the Fox's is.
+
 **Sampling.** Each animation is sampled at a uniform ``fps`` from its first key time (frame ``i``
 is at ``t_first + i / fps``) until a frame reaches its last key time; when the clip's length is
 not a whole number of frames (Fox ``Run``: 27.8 frames at 24 fps) that last frame lies up to one
@@ -907,6 +914,244 @@ def animation_infos(path: str | os.PathLike) -> list[AnimationInfo]:
                 AnimationInfo(i, name, end - start, keys, _infer_fps(tracks, _fps_hint(doc, i)))
             )
         return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Skinned mesh
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class SkinnedMesh:
+    """The mesh drawn with the file's skin, bound to the skeleton :func:`read_gltf` returns.
+
+    Linear-blend skinning with that skeleton's world transforms ``(R_j, p_j)`` of any frame::
+
+        v = sum_k weights[:, k] * (R_j R_bind_j^-1 (positions - bind_pos_j) + p_j),  j = joints[:, k]
+
+    gives the posed vertices in the skeleton's world frame and units (node scale baked in, as
+    for the joints). At the bind pose (normally the nodes' rest pose, :func:`read_rest_pose`)
+    that is ``positions`` again.
+    """
+
+    positions: np.ndarray  # [V, 3] float32, bind-time vertices, skeleton world frame and units
+    faces: np.ndarray  # [T, 3] int64 vertex indices, counter-clockwise
+    joints: np.ndarray  # [V, 4] int64 skeleton joint indices (not glTF node indices)
+    weights: np.ndarray  # [V, 4] float32, each row sums to 1, largest first
+    bind_rot: np.ndarray  # [J, 4] w x y z world rotation of every skeleton joint at bind time
+    bind_pos: np.ndarray  # [J, 3] world position of every skeleton joint at bind time
+    joint_names: tuple[str, ...]  # the skeleton's joint names, to check a motion fits
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.positions)
+
+
+class _Part(NamedTuple):
+    """One primitive's triangles: vertices [V, 3], faces [T, 3], skin slots and weights [V, 4k]."""
+
+    positions: np.ndarray
+    faces: np.ndarray
+    slots: np.ndarray
+    weights: np.ndarray
+
+
+def _world_matrix(doc: _Doc, parent: np.ndarray, node: int) -> np.ndarray:
+    """[4, 4] world matrix of a node at rest, scale included (a loop over its ancestors)."""
+    out = np.eye(4)
+    for n in _chain_up(parent, node):
+        t, r, s = _node_trs(doc, n)
+        local = np.eye(4)
+        local[:3, :3] = quat.to_matrix(r) * s
+        local[:3, 3] = t
+        out = local @ out
+    return out
+
+
+def _triangles(indices: np.ndarray, mode: int) -> np.ndarray:
+    """[T, 3] faces of a TRIANGLES (4), TRIANGLE_STRIP (5) or TRIANGLE_FAN (6) index list."""
+    if mode == 4:
+        return indices[: len(indices) // 3 * 3].reshape(-1, 3)
+    i = np.arange(max(len(indices) - 2, 0))
+    if mode == 5:  # every other strip triangle is flipped to keep the winding
+        return np.stack([indices[i], indices[i + 1 + i % 2], indices[i + 2 - i % 2]], axis=1)
+    return np.stack([indices[i + 1], indices[i + 2], np.full_like(i, indices[0])], axis=1)
+
+
+def _influences(doc: _Doc, attrs: dict, count: int, where: str) -> tuple[np.ndarray, np.ndarray]:
+    """Skin slots and weights ``[V, 4k]`` from every JOINTS_k / WEIGHTS_k pair."""
+    if "JOINTS_0" not in attrs or "WEIGHTS_0" not in attrs:
+        raise FormatError(doc.path, f"{where} is drawn with a skin but has no JOINTS_0/WEIGHTS_0")
+    slots, weights, k = [], [], 0
+    while f"JOINTS_{k}" in attrs and f"WEIGHTS_{k}" in attrs:
+        slots.append(_accessor(doc, attrs[f"JOINTS_{k}"], f"{where} JOINTS_{k}"))
+        weights.append(_accessor(doc, attrs[f"WEIGHTS_{k}"], f"{where} WEIGHTS_{k}"))
+        k += 1
+    slot, weight = np.hstack(slots), np.hstack(weights)
+    if slot.shape != (count, 4 * k) or weight.shape != slot.shape:
+        raise FormatError(
+            doc.path, f"{where}: JOINTS/WEIGHTS must be VEC4 with one entry per vertex; {_FIX}"
+        )
+    if np.any(slot != np.round(slot)) or np.any(slot < 0) or np.any(weight < 0):
+        raise FormatError(doc.path, f"{where} has non-integer joints or negative weights; {_FIX}")
+    return slot.astype(np.int64), weight
+
+
+def _primitive(doc: _Doc, prim: dict, where: str) -> _Part | None:
+    """One primitive as triangles with skin influences; None for points and lines."""
+    if "KHR_draco_mesh_compression" in (prim.get("extensions") or {}):
+        raise FormatError(
+            doc.path,
+            f"{where} is Draco-compressed, which is not supported; decompress it first "
+            "(gltf-transform copy in.glb out.glb)",
+        )
+    mode = prim.get("mode", 4)
+    if mode not in (4, 5, 6):
+        return None
+    attrs = prim.get("attributes") or {}
+    if "POSITION" not in attrs:
+        raise FormatError(doc.path, f"{where} has no POSITION attribute; {_FIX}")
+    pos = _accessor(doc, attrs["POSITION"], f"{where} POSITION")
+    if pos.shape[1] != 3:
+        raise FormatError(doc.path, f"{where} POSITION is not VEC3; {_FIX}")
+    slots, weights = _influences(doc, attrs, len(pos), where)
+    if "indices" in prim:
+        indices = _accessor(doc, prim["indices"], f"{where} indices")[:, 0].astype(np.int64)
+    else:
+        indices = np.arange(len(pos))
+    if np.any(indices >= len(pos)):
+        raise FormatError(
+            doc.path, f"{where} has vertex indices past its {len(pos)} vertices; {_FIX}"
+        )
+    return _Part(pos, _triangles(indices, mode), slots, weights)
+
+
+def _mesh_parts(doc: _Doc, meshes: list[int]) -> list[_Part]:
+    parts = []
+    for m in meshes:
+        mesh = doc.item("meshes", m, "a skinned node")
+        for p, prim in enumerate(mesh.get("primitives", [])):
+            part = _primitive(doc, prim, f"mesh {m} ({mesh.get('name', '')!r}) primitive {p}")
+            if part is not None:
+                parts.append(part)
+    if not parts:
+        raise FormatError(doc.path, f"the skinned meshes {meshes} have no triangles")
+    return parts
+
+
+def _concatenate(parts: list[_Part]) -> _Part:
+    """All primitives as one: faces renumbered, influence columns zero-padded to the widest."""
+    first = np.cumsum([0] + [len(p.positions) for p in parts[:-1]])
+    width = max(p.slots.shape[1] for p in parts)
+    pad = [((0, 0), (0, width - p.slots.shape[1])) for p in parts]
+    return _Part(
+        np.concatenate([p.positions for p in parts]),
+        np.concatenate([p.faces + f for p, f in zip(parts, first)]),
+        np.concatenate([np.pad(p.slots, w) for p, w in zip(parts, pad)]),
+        np.concatenate([np.pad(p.weights, w) for p, w in zip(parts, pad)]),
+    )
+
+
+def _top_four(
+    slots: np.ndarray, weights: np.ndarray, joint_of_slot: np.ndarray, path: Path
+) -> tuple[np.ndarray, np.ndarray]:
+    """The four largest influences per vertex as skeleton joints, weights summing to one.
+
+    A vertex with no weight at all follows the skeleton root.
+    """
+    order = np.argsort(-weights, axis=1, kind="stable")[:, :4]
+    slots = np.take_along_axis(slots, order, axis=1)
+    weights = np.take_along_axis(weights, order, axis=1)
+    bad = (slots >= len(joint_of_slot)) & (weights > 0)
+    if bad.any():
+        raise FormatError(
+            path,
+            f"a vertex is bound to joint slot {int(slots[bad].max())}, but the skin has "
+            f"{len(joint_of_slot)} joints; {_FIX}",
+        )
+    joints = np.where(weights > 0, joint_of_slot[np.minimum(slots, len(joint_of_slot) - 1)], 0)
+    total = weights.sum(axis=1, keepdims=True)
+    unbound = total[:, 0] <= 0
+    weights[unbound, 0], total[unbound] = 1.0, 1.0
+    return joints, weights / total
+
+
+def _bind_pose(
+    doc: _Doc, rig: _Rig, skin: dict, joints: list[int], mesh_world: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World rotations [J, 4] and positions [J, 3] of the skeleton's joints at bind time.
+
+    glTF skins with ``M_j @ IBM_j``, ``M_j`` the joint's world matrix *with* scale; the
+    skeleton's transform ``G_j`` has none, so ``M_j = G_j @ S_j``. Vertices are taken into the
+    world by ``mesh_world`` (any matrix common to all joints cancels out), which makes the
+    bind transform ``G_bind_j = mesh_world @ inv(S_j @ IBM_j)``: rigid for any sensibly
+    exported asset. Joints outside the skin keep their rest transform.
+    """
+    rot, pos = forward_arrays(rig.skeleton, rig.rest_rot[None], rig.skeleton.offsets[None].copy())
+    rot, pos = rot[0].copy(), pos[0].copy()
+    if "inverseBindMatrices" in skin:
+        ibm = _accessor(doc, skin["inverseBindMatrices"], "skin inverseBindMatrices")
+        if ibm.shape != (len(joints), 16):
+            raise FormatError(
+                doc.path,
+                f"the skin has {len(joints)} joints but {len(ibm)} inverse bind matrices; {_FIX}",
+            )
+        ibm = ibm.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in the file
+    else:
+        ibm = np.tile(np.eye(4), (len(joints), 1, 1))
+    k = np.array([rig.joint_of_node()[n] for n in joints])
+    scale = np.concatenate([rig.trans_scale[k] * rig.rest_scale[k], np.ones((len(k), 1))], axis=1)
+    bind = mesh_world @ np.linalg.inv(scale[:, :, None] * ibm)
+    linear = bind[:, :3, :3]
+    off = np.abs(linear.transpose(0, 2, 1) @ linear - np.eye(3)).max(axis=(1, 2))
+    if np.any(off > 1e-3) or np.any(np.linalg.det(linear) < 0):
+        bad = rig.skeleton.names[k[int(np.argmax(off))]]
+        raise FormatError(
+            doc.path,
+            f"the inverse bind matrix of joint {bad!r} does not match its node's "
+            "scale (a bind pose with scale or mirroring is not supported); re-export the rig "
+            "with applied scale",
+        )
+    rot[k], pos[k] = quat.from_matrix(linear), bind[:, :3, 3]
+    return rot, pos
+
+
+def read_skinned_mesh(path: str | os.PathLike) -> SkinnedMesh:
+    """The triangles of every mesh drawn with the skin :func:`read_gltf` reads, as one mesh.
+
+    Primitives of all meshes using that skin are concatenated (points and lines are skipped);
+    strips and fans become triangles; up to eight influences (``JOINTS_1``) are cut to the four
+    largest. Morph targets are not applied. A file without a skinned mesh raises
+    :class:`FormatError`.
+    """
+    path = Path(path)
+    with _guard(path):
+        doc = _load(path)
+        rig = _build_rig(doc)
+        skin_index, joints = _pick_skin(doc)
+        nodes = doc.items("nodes")
+        users = [i for i, n in enumerate(nodes) if n.get("skin") == skin_index and "mesh" in n]
+        if not users:
+            raise FormatError(
+                path,
+                f"has no skinned mesh: no node draws a mesh with skin {skin_index} "
+                f"({len(joints)} joints); export the character with its mesh parented to the "
+                "armature",
+            )
+        parts = _mesh_parts(doc, list(dict.fromkeys(nodes[u]["mesh"] for u in users)))
+        local, faces, slots, weights = _concatenate(parts)
+        joint_of_slot = np.array([rig.joint_of_node()[n] for n in joints])
+        joint_idx, weights = _top_four(slots, weights, joint_of_slot, path)
+        mesh_world = _world_matrix(doc, _parent_of(doc), users[0])
+        pos = local @ mesh_world[:3, :3].T + mesh_world[:3, 3]
+        bind_rot, bind_pos = _bind_pose(doc, rig, doc.gltf["skins"][skin_index], joints, mesh_world)
+        return SkinnedMesh(
+            pos.astype(np.float32),
+            faces,
+            joint_idx,
+            weights.astype(np.float32),
+            bind_rot,
+            bind_pos,
+            tuple(rig.skeleton.names),
+        )
 
 
 # ---------------------------------------------------------------------------------------------
