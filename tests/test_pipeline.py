@@ -252,9 +252,7 @@ def test_jitter_is_at_most_one_and_a_half_times_the_input(demo, name):
     assert jitter(d) <= 1.5
 
 
-@per_example(sad_spider=(
-    "foot sliding during contacts rises from 4e-10 to 0.0997 units/s, above the tolerance of "
-    "1e-3 x size (91.9) per second = 0.092 (the root turns under root: rotate)"))
+@per_example()
 def test_foot_sliding_is_no_worse_than_the_input(demo, name):
     """Foot sliding during the target's contacts is no worse than the input's (tolerance 1e-3 × size per second)."""
     d = demo[name]
@@ -383,9 +381,6 @@ def test_spider_detected_feet_stay_planted(demo):
         assert np.linalg.norm(after[c, f] - before[c, f], axis=-1).max() < 0.01 * size
 
 
-@xfail("all eight feet are found and held, but with root: rotate each slides about 0.097 units/s "
-       "during its stance (input 4e-10), just above 1e-3 x size (0.092): the damped solve leaves "
-       "~0.1% of the leg length of foot error")
 def test_spider_keeps_all_eight_feet_planted(demo):
     """All eight spider feet stay planted: each slides < 1e-3 × size per second during its stance in the input."""
     from stylegraft.contacts import detect_contacts

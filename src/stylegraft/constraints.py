@@ -58,6 +58,7 @@ class Constraint:
     error_scale: float = 1.0  # errors are reported relative to this (e.g. the RV length)
     movers: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # joints it may rotate
     secondary: bool = False  # met only in the null space of the primary (positional) rows
+    exact: bool = False  # also met frame by frame after the spline levels (planted feet)
 
     def column_mask(self, state: SolveState) -> np.ndarray:
         """[K] which of the solver's variable joints this constraint may use."""

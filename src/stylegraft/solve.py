@@ -83,6 +83,9 @@ class SolveResult:
     levels: list[LevelReport] = field(default_factory=list)
     converged: bool = False
     seconds: float = 0.0
+    options: SolveOptions | None = None
+    met: dict[str, np.ndarray] = field(default_factory=dict)  # per constraint: [levels] within tolerance
+    partial: bool = False  # only some blocks were solved again (resolve): levels report those
 
 
 def ancestor_matrix(parents: np.ndarray) -> np.ndarray:
@@ -362,9 +365,12 @@ def bspline_fit(frames: np.ndarray, values: np.ndarray, num_frames: int, spacing
 
 
 def _ik(red: Reduced, blocks: list[Block], cur: np.ndarray, frames: np.ndarray, iterations: int,
-        damping: float) -> np.ndarray:
-    """Gauss-Newton on the sampled frames ``frames`` (independent per frame), block by block."""
-    ref = red.rot_local[frames]
+        damping: float, ref: np.ndarray | None = None) -> np.ndarray:
+    """Gauss-Newton on the sampled frames ``frames`` (independent per frame), block by block.
+
+    ``ref``: the rotations whose displacement is least (default: the reference motion's).
+    """
+    ref = red.rot_local[frames] if ref is None else ref
     for _ in range(iterations):
         for k, b in enumerate(blocks):
             if k == 0 or b.driven:
@@ -383,14 +389,19 @@ def sample_frames(num_frames: int, spacing: int) -> np.ndarray:
 
 
 def solve(problem: Problem, options: SolveOptions | None = None,
-          progress: Callable[[int, int], None] | None = None) -> SolveResult:
-    """Solve the problem level by level; returns the edited motion and per-level errors."""
+          progress: Callable[[int, int], None] | None = None,
+          others_met: np.ndarray | None = None) -> SolveResult:
+    """Solve the problem level by level; returns the edited motion and per-level errors.
+
+    ``others_met [levels]``: whether constraints solved elsewhere (kept by :func:`resolve`) were
+    within tolerance after each level; the solve stops early only where they were too.
+    """
     opts = options or SolveOptions()
     t0 = time.perf_counter()
     m = problem.motion
     nf = m.num_frames
     var = problem.var_joints
-    result = SolveResult(m)
+    result = SolveResult(m, options=opts)
     if len(var) == 0 or not any(c.active.any() for c in problem.constraints):
         result.converged = True
         return result
@@ -414,12 +425,16 @@ def solve(problem: Problem, options: SolveOptions | None = None,
         rel = np.concatenate([e / c.error_scale for c, e in zip(red.constraints, errors)] + [np.zeros(1)])
         result.levels.append(LevelReport(level, spacing, len(frames), float(rel.mean()), float(rel.max()),
                                          time.perf_counter() - tl))
+        met = [within_tolerance([c], [e]) for c, e in zip(red.constraints, errors)]
+        for c, ok in zip(red.constraints, met):
+            result.met[c.name] = np.append(result.met.get(c.name, np.zeros(0, bool)), ok)
         if progress:
             progress(level + 1, opts.levels)
-        if within_tolerance(red.constraints, errors):
+        if all(met) and (others_met is None or others_met[level]):
             result.converged = True
             break
         spacing = max(opts.min_spacing, spacing // 2)
+    rot = _exact_pass(red, blocks, rot, opts.refine_iterations, opts.damping)
     full = m.rot_local.copy()
     full[:, red.joints] = rot
     rot = full
@@ -428,30 +443,78 @@ def solve(problem: Problem, options: SolveOptions | None = None,
     return result
 
 
-def resolve(problem: Problem, previous: SolveResult, changed_joints: np.ndarray,
-            options: SolveOptions | None = None) -> SolveResult:
-    """Solve again after the stiffness of ``changed_joints`` changed (the studio's edit loop).
+def _exact_pass(red: Reduced, blocks: list[Block], rot: np.ndarray, iterations: int,
+                damping: float) -> np.ndarray:
+    """Blocks holding ``exact`` constraints solved again at every frame, without the spline.
 
-    Only the blocks whose joints changed, and the blocks those carry along, are solved again;
-    every other joint keeps its previous solution, which stays exact because blocks are
-    independent systems. The re-solved blocks start from the original motion (the least-norm
-    objective is a displacement from it) with the kept joints at their previous rotations.
+    A planted foot must not move at all: what the spline levels leave of a foot's error, ~0.1%
+    of the leg (the damped least-norm step's bias, ``lambda J d``), slid the spider's feet by
+    0.1 units/s. This pass takes the least change from the solved motion itself, so the bias
+    scales with that tiny change and the feet end up held.
     """
+    exact = [b for b in blocks if any(c.exact for c in b.constraints)]
+    if not exact:
+        return rot
+    chunks = np.array_split(np.arange(len(rot)), -(-len(rot) // CHUNK_FRAMES))
+    return np.concatenate([_ik(red, exact, rot[c], c, iterations, damping, ref=rot[c]) for c in chunks])
+
+
+def resolve(problem: Problem, previous: SolveResult, changed_joints: np.ndarray,
+            options: SolveOptions | None = None, changed_constraints: frozenset[str] = frozenset(),
+            progress: Callable[[int, int], None] | None = None) -> SolveResult:
+    """Solve again after an edit (the studio's edit loop): the same result as :func:`solve`.
+
+    ``changed_joints``: joints whose stiffness or lock changed; ``changed_constraints``: names
+    of constraints whose targets or weights changed (the set of names must be the previous
+    one's). Only the blocks touched by the edit, and every block that drives them or is carried
+    by them, are solved again; the other joints keep their previous solution, exact because
+    blocks are independent systems. The re-solved blocks start from the original motion (the
+    least-norm objective is a displacement from it) with the kept joints at their previous
+    rotations, and stop at the level the full solve would stop at: the kept constraints' record
+    of when they were met says where. When that level is not the previous one (the kept blocks
+    would have run for more or fewer levels) the whole problem is solved again.
+    """
+    opts = options or SolveOptions()
+    levels = len(previous.levels)
+    names = {c.name for c in problem.constraints}
+    if not levels or previous.options != opts or set(previous.met) != names:
+        return solve(problem, opts, progress)
     red = Reduced.of(problem)
     blocks = partition(red.constraints, red.var, red.stiffness, red.ancestors)
-    changed = set(np.nonzero(np.isin(red.joints, changed_joints))[0].tolist())
-    redo = [b for b in blocks if changed.intersection(b.var_joints.tolist())]
-    for b in blocks:  # drivers come first, so one pass collects everything they carry
-        if b not in redo and any(red.ancestors[p, j] for r in redo for j in r.var_joints
-                                 for c in b.constraints for p in _points(c)):
-            redo.append(b)
+    redo = _affected(blocks, red, np.asarray(changed_joints), changed_constraints)
     if not redo:
         return previous
+    redo_names = {c.name for b in redo for c in b.constraints}
+    kept = [previous.met[n] for n in names - redo_names]
+    others = np.all(kept, axis=0) if kept else np.ones(levels, bool)
     keep = np.setdiff1d(red.joints[red.var], red.joints[np.concatenate([b.var_joints for b in redo])])
     start = problem.motion.rot_local.copy()
     start[:, keep] = previous.motion.rot_local[:, keep]
-    redo_names = {c.name for b in redo for c in b.constraints}
     sub = Problem(problem.motion.with_rotations(start),
                   [c for c in problem.constraints if c.name in redo_names],
                   problem.stiffness, problem.locked)
-    return solve(sub, options)
+    part = solve(sub, replace(opts, levels=levels), progress, others_met=others)
+    if len(part.levels) != levels or (levels < opts.levels and not part.converged):
+        return solve(problem, opts, progress)
+    part.met = {**previous.met, **part.met}
+    part.options, part.partial = opts, True
+    return part
+
+
+def _affected(blocks: list[Block], red: Reduced, changed_joints: np.ndarray,
+              changed_constraints: frozenset[str]) -> list[Block]:
+    """Blocks an edit touches, closed under driving both ways (a driver's own solve history
+    shapes what its driven blocks see at every level, so the two are solved again together)."""
+    changed = set(np.nonzero(np.isin(red.joints, changed_joints))[0].tolist())
+    redo = [b for b in blocks if changed.intersection(b.var_joints.tolist())
+            or any(c.name in changed_constraints for c in b.constraints)]
+
+    def drives(a: Block, b: Block) -> bool:
+        return any(red.ancestors[p, j] for j in a.var_joints for c in b.constraints for p in _points(c))
+
+    grown = True
+    while grown:
+        more = [b for b in blocks if b not in redo and any(drives(b, r) or drives(r, b) for r in redo)]
+        redo += more
+        grown = bool(more)
+    return redo

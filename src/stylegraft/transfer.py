@@ -245,7 +245,6 @@ def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray,
     loop = np.floor(tmap.unwrapped(times_s) / tmap.source_duration)
     seams = np.nonzero(np.diff(loop) != 0)[0] + 1
     return bridge_seams(rows, seams, max(1, int(round(LOOP_BRIDGE_S * fps))))
-    return rows
 
 
 def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
@@ -398,7 +397,7 @@ def _foot_constraints(problem: Problem, tgt: Character, feet: list[int], contact
         out.append(WorldPosition(
             name=f"foot {sk.names[f]}", active=np.ones(nf, bool), rows=3, row_scale=1.0 / reach,
             tol_mean=0.001 * reach, tol_max=0.005 * reach, error_scale=reach,
-            joint=int(f), target_world=paths[:, k], movers=leg))
+            joint=int(f), target_world=paths[:, k], movers=leg, exact=True))
     return out
 
 
@@ -408,10 +407,34 @@ def solve_options(solve_spec: Any) -> SolveOptions:
                         priority=solve_spec.priority)
 
 
-def retransfer(setup: Setup, solve_spec: Any, previous: SolveResult, changed_joints: np.ndarray) -> SolveResult:
-    """Solve again after ``setup.problem.stiffness`` changed at ``changed_joints`` (the edit loop):
-    only the affected blocks are solved; the result equals a full :func:`transfer`."""
-    return resolve(setup.problem, previous, np.asarray(changed_joints), solve_options(solve_spec))
+def retransfer(setup: Setup, solve_spec: Any, previous: SolveResult, changed_joints: np.ndarray,
+               changed_constraints: frozenset[str] = frozenset(), progress=None) -> SolveResult:
+    """Solve again after an edit (the edit loop): ``setup.problem.stiffness`` or its locks changed
+    at ``changed_joints``, the ``changed_constraints`` (names) got other targets or weights. Only
+    the affected blocks are solved; the result equals a full :func:`transfer`."""
+    return resolve(setup.problem, previous, np.asarray(changed_joints), solve_options(solve_spec),
+                   frozenset(changed_constraints), progress)
+
+
+def problem_changes(old: Problem, new: Problem) -> tuple[np.ndarray, frozenset[str]] | None:
+    """What an edit changed between two builds of a problem on one target motion: the joints
+    whose stiffness or lock changed and the names of the constraints that differ (or whose
+    movers a lock change touches); None when the edit changed more than :func:`retransfer`
+    can take (another motion, constraints added or removed)."""
+    if old.motion is not new.motion or [c.name for c in old.constraints] != [c.name for c in new.constraints]:
+        return None
+    relocked = old.locked != new.locked
+    joints = np.nonzero((old.stiffness != new.stiffness) | relocked)[0]
+    names = frozenset(b.name for a, b in zip(old.constraints, new.constraints)
+                      if not _same_constraint(a, b) or relocked[b.movers].any())
+    return joints, names
+
+
+def _same_constraint(a: Constraint, b: Constraint) -> bool:
+    if type(a) is not type(b):
+        return False
+    va, vb = vars(a), vars(b)
+    return va.keys() == vb.keys() and all(np.array_equal(va[k], vb[k]) for k in va)
 
 
 def transfer(setup: Setup, solve_spec: Any, progress=None) -> SolveResult:
