@@ -320,10 +320,7 @@ def test_replace_mode_rv_follows_the_source_rv(demo, name):
         assert corr >= 0.9, (lk.source, lk.target, corr)
 
 
-@per_example(sad_fox=(
-    "the Fox's Walk is 18 frames (0.75 s) and sees only part of the 11.6 s sad clip: the head's held "
-    "posture moves 4.96 deg where the sad clips' own shift is 8.17 deg (3.2 deg apart; the sampled "
-    "source rows shift 2.9 deg)"))
+@per_example()
 def test_held_posture_moves_by_the_source_angle(demo, name):
     """The target RV's mean direction moves from its neutral by the source's stylized-vs-neutral angle, within 3°."""
     d = demo[name]

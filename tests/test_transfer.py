@@ -3,6 +3,7 @@ no style at all, mirrors, phases, keep groups, windows, angle targets, and setup
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from stylegraft.groups import mean_direction, unit
 from stylegraft.io import load_motion, save_motion
 from stylegraft.pipeline import extract_project_style, run_project, transfer_style
 from stylegraft.project import MappingSpec, project_from_dict
-from stylegraft.transfer import Character, build_problem
+from stylegraft.transfer import Character, build_problem, hold_clip_posture
 
 HUMAN_HEAD_T = {"joints": ["spine_03", "neck_01", "head"]}
 HUMAN_ARM_T = {"joints": ["clavicle_l", "upperarm_l", "lowerarm_l", "hand_l"]}
@@ -153,7 +154,8 @@ def test_phase_shifts_the_source_in_time(sad_style, human_bvh):
     """One source head driving two targets with phases 0 and 0.5 s samples the source half a second apart."""
     groups = {"a": HUMAN_HEAD_T, "b": {"joints": ["spine_02", "spine_03", "neck_01", "head"]}}
     setup, target = setup_for(sad_style, human_bvh, groups,
-                              [{"source": "head", "target": ["a", "b"], "phase": [0.0, 0.5]}],
+                              [{"source": "head", "target": ["a", "b"], "phase": [0.0, 0.5],
+                                "posture": "sampled"}],
                               timing={"mode": "scale", "scale": 1.0, "cyclic": False})
     a, b = setup.links
     shift = int(round(0.5 * target.fps))
@@ -208,6 +210,45 @@ def test_no_feet_means_no_foot_constraints(sad_style, human_bvh):
     assert len(auto.feet) == 2
 
 
+# -- the edit loop ------------------------------------------------------------------------------------
+def _trex_edit(data: dict, edit: str) -> None:
+    """One studio edit of the T-Rex case's project data."""
+    if edit == "stiffness":
+        # stiffest at the base: a uniform scaling leaves a group solved on its own where it was
+        joints = data["target"]["groups"]["tail"]["joints"]
+        data["target"]["groups"]["tail"]["stiffness"] = dict(zip(joints, np.linspace(4.0, 1.0, len(joints))))
+    elif edit == "weight":
+        data["mapping"][0]["weight"] = 3.0
+    elif edit == "rotate":
+        data["mapping"][2]["rotate"] = [10.0, 0.0, 5.0]
+    else:  # keep: the arms hold their own motion (their mapping goes)
+        data["target"]["groups"]["arms"] = {"joints": data["target"]["groups"]["arms"]["joints"], "keep": True}
+        data["mapping"] = [m for m in data["mapping"] if m["target"] != ["arms"]]
+
+
+@pytest.mark.parametrize("edit", ["stiffness", "weight", "rotate", "keep"])
+def test_transfer_after_an_edit_reuses_the_previous_solve_and_equals_a_full_one(edit):
+    """``transfer_style(previous=...)`` after a stiffness, weight or rotation edit re-solves only
+    part of the problem, after a keep edit all of it; either gives a full solve's motion."""
+    from stylegraft import bench
+
+    case = bench.get_case("trex")
+    data = bench.case_project(case).model_dump(mode="json", exclude_none=True)
+    before = project_from_dict(copy.deepcopy(data))
+    style = extract_project_style(before)
+    target = bench.make_creature(case.creature, frames=120)
+    first = transfer_style(style, target, before)
+    _trex_edit(data, edit)
+    after = project_from_dict(data)
+    again, full = transfer_style(style, target, after, previous=first), transfer_style(style, target, after)
+    if edit != "weight":  # a weight moves the least-norm solution only where constraints conflict
+        assert np.abs(full.motion.rot_local - first.motion.rot_local).max() > 1e-3  # the edit matters
+    # a keep edit takes its group's constraints out of the problem: that is solved in full
+    assert again.solved.partial == (edit != "keep")
+    np.testing.assert_allclose(again.motion.rot_local, full.motion.rot_local, atol=1e-10)
+    assert again.report["overall"]["converged"] == full.report["overall"]["converged"]
+
+
 # -- setup errors -------------------------------------------------------------------------------------
 def test_mapping_an_unknown_style_group_is_an_error_with_a_suggestion(sad_style, human_bvh):
     """A mapping whose source group is not in the style raises a ProjectError naming the key and the closest group."""
@@ -222,3 +263,18 @@ def test_one_joint_target_group_cannot_take_a_position(sad_style, human_bvh):
     """A one-joint target group mapped from a position group raises a SolveError naming the target group."""
     with pytest.raises(SolveError, match=r"group 'tip' of target\.groups\.tip.*one joint"):
         setup_for(sad_style, human_bvh, {"tip": {"joints": ["head"]}}, [{"source": "head", "target": "tip"}])
+
+
+def test_held_posture_is_the_clips_and_the_motion_keeps_its_shape():
+    """``hold_clip_posture`` turns sampled RV rows so their mean is the clip's, as one rotation:
+    the angle-from-start curve (the style's dynamics) is unchanged."""
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 2.0 * np.pi, 90)
+    rows = unit(np.stack([np.sin(0.4 * np.sin(t)), -np.ones_like(t), 0.3 * np.cos(t)], axis=1))
+    clip_mean = unit(np.array([0.2, -1.0, 0.5]) + 0.1 * rng.standard_normal(3))
+    held = hold_clip_posture(rows, clip_mean)
+    assert np.allclose(mean_direction(held), clip_mean, atol=1e-12)
+    assert np.allclose(np.linalg.norm(held, axis=1), 1.0)
+    assert np.allclose(metrics.rv_angle_from_start(held), metrics.rv_angle_from_start(rows), atol=1e-9)
+    shift = np.degrees(np.arccos(mean_direction(rows) @ clip_mean))
+    assert shift > 5.0  # the case moves the posture, so the test would see a no-op

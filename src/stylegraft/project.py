@@ -435,6 +435,12 @@ class MappingSpec(_Spec):
         description="how the source and target groups are aligned: neutral (mean pose of the "
         "neutral clip) or rest (rest pose, as in the paper)",
     )
+    posture: Literal["clip", "sampled"] = Field(
+        default="clip",
+        description="the held posture the target takes: clip (the whole stylized clip's mean RV "
+        "direction, also when the target sees only part of it) or sampled (the mean of the "
+        "source frames the time map reaches, as in the paper)",
+    )
     weight: float = Field(default=1.0, gt=0, description="weight of this mapping's constraints")
 
     @field_validator("source")

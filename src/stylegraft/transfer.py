@@ -46,6 +46,7 @@ from .groups import (
 )
 from .kinematics import forward
 from .motion import Motion
+from .skeleton import Skeleton
 from .solve import Problem, SolveOptions, SolveResult, resolve, solve
 
 
@@ -228,6 +229,7 @@ def build_problem(style: Style, target_motion: Motion, target_spec: Any, mapping
 # The RV's direction (the paper's alpha(t)) is held firmly, its stretch only loosely: a target
 # chain often cannot lengthen or shorten the way a human arm or torso does (see RelativePosition).
 LENGTH_WEIGHT = 0.1
+REACH_FRACTION = 0.95  # of a chain's full extension, where it turns singular
 LOOP_BRIDGE_S = 0.5  # half-width of the blend across the seam where a cyclic source loops
 
 
@@ -247,6 +249,17 @@ def sample_source(values: np.ndarray, tmap: timing.TimeMap, times_s: np.ndarray,
     return bridge_seams(rows, seams, max(1, int(round(LOOP_BRIDGE_S * fps))))
 
 
+def hold_clip_posture(rows: np.ndarray, clip_mean: np.ndarray) -> np.ndarray:
+    """Unit RV rows ``[F, 3]`` turned as one so their mean direction is the whole clip's.
+
+    A target shorter than the source sees only part of it (the Fox's 0.75 s walk loop against
+    an 11.6 s sad clip, whose first steps are still upright): the sampled rows then hold 2.9°
+    of the clip's 8.2° head drop. One constant rotation restores the held posture and leaves
+    the motion's shape (its angle-from-start curve) as it was.
+    """
+    return quat.rotate(quat.between(mean_direction(rows), clip_mean), rows)
+
+
 def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.TimeMap, mp: Any,
           phase_s: float, solve_spec: Any, height: float) -> GroupLink:
     sk = tgt.motion.skeleton
@@ -262,8 +275,12 @@ def _link(style: Style, gs: GroupStyle, g: Group, tgt: Character, tmap: timing.T
         tgt_mean = rest_rv_direction(sk, g.base, g.lead) if mp.align == "rest" else mean_direction(rv_t)
         link.alignment = alignment(src_mean, tgt_mean, tuple(mp.rotate), reflect)
         link.source_posture_shift = (gs.position.mean_styled, gs.position.mean_neutral)
-        link.source_rv_styled = unit(sample_source(gs.position.direction, tmap, times, style.fps))
-        link.source_rv_neutral = unit(sample_source(gs.position.neutral_direction, tmap, times, style.fps))
+        styled = unit(sample_source(gs.position.direction, tmap, times, style.fps))
+        neutral = unit(sample_source(gs.position.neutral_direction, tmap, times, style.fps))
+        if mp.posture == "clip":
+            styled = hold_clip_posture(styled, gs.position.mean_styled)
+            neutral = hold_clip_posture(neutral, gs.position.mean_neutral)
+        link.source_rv_styled, link.source_rv_neutral = styled, neutral
         ratio = sample_source(gs.position.length_ratio, tmap, times, style.fps)
         link.position = _position_constraint(link, rv_t, ratio, tgt, mp, solve_spec)
     elif reflect is not None:
@@ -284,7 +301,8 @@ def _position_constraint(link: GroupLink, rv_t: np.ndarray, length_ratio: np.nda
         d = (m @ quat.rotate(style_rot, (np.linalg.inv(m) @ unit(rv_t).T).T).T).T
     else:
         d = (m @ d_src.T).T
-    length = np.minimum(np.linalg.norm(rv_t, axis=-1) * length_ratio, 0.995 * _reach(tgt.motion.skeleton, g.base, g.lead))
+    own_length = np.linalg.norm(rv_t, axis=-1)
+    length = np.minimum(own_length * length_ratio, _length_cap(tgt.motion.skeleton, g, own_length))
     target_world = quat.rotate(tgt.rot_heading, length[:, None] * unit(d))
     rv_len = float(np.linalg.norm(rv_t, axis=-1).mean())
     active = _window_mask(tgt.motion, g.window_s) if g.window_s else np.ones(len(rv_t), bool)
@@ -295,6 +313,13 @@ def _position_constraint(link: GroupLink, rv_t: np.ndarray, length_ratio: np.nda
         lead=g.lead, base=g.base, target_world=target_world,
         length_weight=LENGTH_WEIGHT,
         movers=_movers(tgt.motion.skeleton, g.base, g.lead, solve_spec.scope))
+
+
+def _length_cap(sk: Skeleton, g: Group, own_length: np.ndarray) -> float:
+    """The longest RV a stretch may ask for: 95% of the chain's reach, or the target's own
+    longest. A chain near full extension is singular: asked for 99.5%, the CMU arm missed its
+    direction by 3° and shook (jitter 1.63x); at 95% it does neither."""
+    return max(REACH_FRACTION * _reach(sk, g.base, g.lead), float(own_length.max()))
 
 
 def _movers(sk, base: int, lead: int, scope: str) -> np.ndarray:
