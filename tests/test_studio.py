@@ -5,6 +5,7 @@ Chromium through Playwright (skipped with the reason when viser, playwright or c
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import socket
@@ -17,13 +18,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from stylegraft import bench
 from stylegraft.creatures import make_creature
 from stylegraft.demo import bandai_clip
+from stylegraft.groups import unit
 from stylegraft.io import save_motion
 
 viser = pytest.importorskip("viser", reason="viser is not installed (pip install viser)")
 
-from stylegraft.pipeline import run_project
+from stylegraft.pipeline import run_project, transfer_style
 from stylegraft.project import load_project
 from stylegraft.studio import Folder, PathRefused, Studio, serve
 
@@ -134,6 +137,38 @@ def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> Non
     assert studio.draft.target_groups["head"].joints == ["Neck8", "Neck11", "Neck14", "Head"]
 
 
+def _dragon_case_project(folder: Path) -> str:
+    """The bench's sad-human-to-dragon setup (head, two wings) as a project file in ``folder``."""
+    case = bench.get_case("dragon")
+    data = {"source": {"neutral": "neutral.bvh", "styled": "sad.bvh", "groups": case.source_groups},
+            "target": {"motion": "dragon.bvh", "groups": case.target_groups},
+            "mapping": case.mapping, "timing": case.timing, "output": "dragon_out.bvh"}
+    (folder / "dragon_case.yaml").write_text(json.dumps(data))  # JSON is YAML
+    return "dragon_case.yaml"
+
+
+@pytest.mark.parametrize("group", ["head", "wing_L"])
+def test_live_resolve_after_a_stiffness_edit_equals_a_full_solve(studio: Studio, project_dir: Path,
+                                                                 group: str) -> None:
+    """With *Re-solve after edits* on, a target stiffness edit re-solves only the touched blocks
+    and gives the full solve's motion."""
+    studio.open_project(_dragon_case_project(project_dir))
+    first = studio.solve(wait=True)
+    assert first.error is None and not first.run.solved.partial
+    studio.select_group("target", group)
+    studio.gui_live.value = True
+    joints = studio.draft.target_groups[group].joints
+    t0 = time.perf_counter()
+    studio.edit_group("target", stiffness={j: float(k) for j, k in zip(joints, np.linspace(4.0, 1.0, len(joints)))})
+    assert studio.solved.done.wait(60) and studio.solved.count == 2 and studio.solved.error is None
+    print(f"  {group} stiffness edit -> result: {time.perf_counter() - t0:.3f} s "
+          f"(solve job {studio.solved.seconds:.3f} s)")
+    run = studio.solved.run
+    assert run.solved.partial
+    full = transfer_style(studio._style_for(studio.project()), studio.clips["target"], studio.project())
+    np.testing.assert_allclose(run.motion.rot_local, full.motion.rot_local, atol=1e-10)
+
+
 # -- in the browser --------------------------------------------------------------------------------
 @pytest.fixture
 def page(studio: Studio):
@@ -194,7 +229,7 @@ def _screen_xy(page, studio: Studio, world: np.ndarray) -> tuple[float, float]:
     cam = _client(studio).camera
     rot = viser.transforms.SO3(np.asarray(cam.wxyz)).as_matrix()
     p = rot.T @ (np.asarray(world, float) - np.asarray(cam.position))
-    box = page.locator("canvas").first.bounding_box()
+    box = page.locator("canvas[data-engine]").first.bounding_box()  # three.js's, not a plot's
     f = 0.5 * box["height"] / np.tan(cam.fov / 2)
     return box["x"] + box["width"] / 2 + f * p[0] / p[2], box["y"] + box["height"] / 2 + f * p[1] / p[2]
 
@@ -371,3 +406,46 @@ def test_studio_in_the_browser(studio: Studio, page, project_dir: Path, tmp_path
     run_project(cli)
     assert (project_dir / "cli.bvh").read_bytes() == out.read_bytes()
     print(f"browser test: {time.monotonic() - t0:.1f} s")
+
+
+GIZMO_RING_RADIUS = 0.65  # drei's PivotControls draws its rotation arcs at 0.65 x the gizmo's scale
+
+
+def test_dragging_the_alignment_gizmo_edits_the_rotation(studio: Studio, page) -> None:
+    """Dragging the gizmo's rotation ring about its z axis by 30° in the page sets the mapping's
+    Rotate correction to about (0, 0, 30) on release and moves the aligned source RV (the goal)."""
+    page.get_by_label("Play", exact=True).uncheck()
+    _wait(lambda: not studio.playing, 10, "playback to pause")
+    studio._act(studio.open_project)(_dragon_case_project(studio.folder.root))
+    studio.seek(0.0)
+    # the checkbox is set from Python: the drag below is the browser interaction under test, and a
+    # panel click right after a load can time out while software WebGL renders the dragon
+    studio.gui_show_align.value = True
+    studio._act(studio._recolour)()
+    _wait(lambda: studio._gizmo is not None and studio.nodes["target"].goals, 30, "the gizmo")
+    goal_before = studio.nodes["target"].goals[0][1].copy()
+    gizmo = studio._gizmo
+    centre = np.asarray(gizmo.position, float)
+    assert np.allclose(gizmo.wxyz, (1.0, 0.0, 0.0, 0.0))  # no correction yet: the gizmo's z is the world's
+    _look_at(studio, centre, (0.0, 0.0, 0.9))  # the z ring (in the x-y plane) faces the camera
+
+    def ring(deg: float) -> tuple[float, float]:
+        a = np.radians(deg)
+        radius = GIZMO_RING_RADIUS * 0.25  # the studio's gizmo scale
+        return _screen_xy(page, studio, centre + radius * np.array([np.cos(a), np.sin(a), 0.0]))
+
+    page.mouse.move(*ring(45.0))
+    time.sleep(0.3)
+    page.mouse.down()
+    for deg in np.linspace(47.0, 75.0, 15):  # along the arc, past its end: the angle follows the pointer
+        page.mouse.move(*ring(float(deg)), steps=2)
+        time.sleep(0.05)
+    time.sleep(0.3)
+    page.mouse.up()
+    _wait(lambda: np.abs(studio.draft.mapping[0].rotate).max() > 0.5, 20, "the rotation to change")
+    rotate = np.asarray(studio.draft.mapping[0].rotate)
+    assert abs(rotate[2] - 30.0) < 5.0 and np.abs(rotate[:2]).max() < 2.0, rotate
+    _wait(lambda: not np.allclose(studio.nodes["target"].goals[0][1], goal_before), 20, "the goal to move")
+    turned = studio.nodes["target"].goals[0][1]
+    angle = np.degrees(np.arccos(np.clip(np.sum(unit(turned) * unit(goal_before), -1), -1.0, 1.0)))
+    assert 5.0 < np.median(angle) < 40.0, np.median(angle)  # the aligned RV turned with the correction

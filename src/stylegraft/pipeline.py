@@ -18,7 +18,7 @@ from .motion import Motion
 from .project import Project
 from .report import quality_report
 from .style_file import file_sha256, load_style
-from .transfer import build_problem, extract_style, transfer
+from .transfer import build_problem, extract_style, problem_changes, retransfer, transfer
 
 
 def inspect_file(path: str | os.PathLike, animation: str | None = None) -> dict[str, Any]:
@@ -87,6 +87,7 @@ class RunResult:
     outputs: list[Path] = field(default_factory=list)
     setup: Any = None  # the built problem (transfer.Setup), for plots and previews
     style: Style | None = None
+    solved: Any = None  # the solver's result (solve.SolveResult), for the edit loop
 
 
 def load_sources(project: Project) -> tuple[Motion, Motion]:
@@ -114,17 +115,29 @@ def extract_project_style(project: Project) -> Style:
 
 
 def transfer_style(style: Style, target: Motion, project: Project,
-                   progress: Callable[[int, int], None] | None = None) -> RunResult:
-    """§5 on an in-memory target: build the constraints, solve, measure."""
+                   progress: Callable[[int, int], None] | None = None,
+                   previous: RunResult | None = None) -> RunResult:
+    """§5 on an in-memory target: build the constraints, solve, measure.
+
+    ``previous``: the run of an earlier edit on the same ``target`` object (the studio's edit
+    loop). Where the edit only changed stiffness, keep groups or constraint targets and weights,
+    only the blocks it touched are solved again (:func:`~stylegraft.transfer.retransfer`); the
+    motion is the same as a full solve's.
+    """
     t0 = time.perf_counter()
     setup = build_problem(style, target, project.target, project.mapping, project.timing, project.solve)
     t1 = time.perf_counter()
-    result = transfer(setup, project.solve, progress=progress)
+    changes = problem_changes(previous.setup.problem, setup.problem) \
+        if previous is not None and previous.solved is not None else None
+    if changes is None:
+        result = transfer(setup, project.solve, progress=progress)
+    else:
+        result = retransfer(setup, project.solve, previous.solved, *changes, progress=progress)  # type: ignore[union-attr]
     t2 = time.perf_counter()
     report = quality_report(setup, result, {})
     report["stages_s"] = {"constraints": t1 - t0, "solve": t2 - t1,
                           "report": time.perf_counter() - t2}
-    return RunResult(result.motion, report, setup=setup, style=style)
+    return RunResult(result.motion, report, setup=setup, style=style, solved=result)
 
 
 def run_project(project: Project, progress: Callable[[int, int], None] | None = None,

@@ -29,14 +29,16 @@ import viser
 from pydantic import ValidationError
 
 from .. import pipeline, quat
+from ..contacts import detect_contacts, find_feet_in_motion
 from ..errors import ProjectError, StylegraftError
 from ..features import Style, sample_rows
-from ..groups import make_group
+from ..groups import make_group, unit
 from ..io import load_motion
+from ..metrics import rv_angle_from_start
 from ..motion import Motion
 from ..project import MappingSpec, Project, load_project, save_project, validation_problems
 from ..style_file import save_style
-from ..transfer import Character, Setup, build_problem, extract_style, source_time_map
+from ..transfer import Character, Setup, build_problem, extract_style, sample_source, source_time_map
 from .paths import Folder, PathRefused
 from .scene import SLOT_SPACING, CharacterNode, ClipView
 from .state import SIDES, UNGROUPED, Draft, GroupDraft, Side, edit_mapping, edit_spec
@@ -50,6 +52,11 @@ NONE = "(none)"
 AUTO = "auto"
 TICK_S = 1.0 / 30.0
 GOAL_COLOUR = (20, 20, 20)
+TARGET_INK, SOURCE_INK = "#1d78e6", "#e63946"
+TARGET_FILL, SOURCE_FILL = "rgba(29, 120, 230, 0.3)", "rgba(230, 57, 70, 0.3)"
+LANE_HEIGHT = 0.8  # of a contact lane: a planted foot's filled step
+T_AXIS = {"label": "t (s)"}
+SECONDS = {"x": {"time": False}}  # the x axis is seconds, not a date
 
 
 def _md(text: str) -> str:
@@ -108,6 +115,8 @@ class Studio:
         self._setup_cache: tuple[Project, Setup] | None = None
         self._tmap: Any = None
         self._timing_style: tuple[str, Style] | None = None
+        self._characters: dict[str, Character] = {}
+        self._contact_cache: dict[str, tuple[list[str], np.ndarray]] = {}
         self._gizmo: Any = None
         self._build_gui()
         self._refresh_gui()
@@ -213,6 +222,7 @@ class Studio:
         self._drop_slot("result")
         self.solved = SolveState()
         self._changed()
+        self._plot_timing()
         self.show_note(f"loaded {neutral}, {styled} and {target}")
 
     def _forget_groups_not_in(self, motions: dict[str, Motion]) -> None:
@@ -243,6 +253,8 @@ class Studio:
         self._tmap = None
         self._timing_style = None
         self._setup_cache = None
+        self._characters.pop(slot, None)
+        self._contact_cache.pop(slot, None)
         self._recolour()
         self._update_time_range()
 
@@ -275,6 +287,7 @@ class Studio:
         self.solved = SolveState()
         self.gui_project_name.value = self.folder.relative(path)
         self._changed()
+        self._plot_timing()
         self.show_note(f"opened {self.folder.relative(path)}")
 
     # -- groups --------------------------------------------------------------------------------
@@ -373,6 +386,7 @@ class Studio:
             raise ProjectError(f"target group {target!r} keeps its original motion; it cannot be mapped")
         self.mapping_index = self.draft.map(source, target)
         self._changed()
+        self._plot_timing()
         self.show_note(f"mapped {source} → {target}")
 
     def unmap_groups(self, source: str, target: str) -> None:
@@ -424,6 +438,8 @@ class Studio:
         self.show_note(f"aligned by motion cycles: about scale {scale:.3f}, offset {offset:.3f} s")
 
     def _plot_timing(self) -> None:
+        """The Timing tab's plots: the target's key curves against the stylized source's through
+        the current time map (cheap: it runs on every slider move; FK and contacts are cached)."""
         if not {"neutral", "styled", "target"} <= set(self.clips):
             return
         try:
@@ -432,15 +448,104 @@ class Studio:
         except StylegraftError as exc:
             self.gui_timing_note.content = _md(f"no timing plot: {exc}")
             return
-        target = self.clips["target"]
-        times = target.times
-        tgt_curve = Character.of(target).gait_curve()
+        times = self.clips["target"].times
+        tgt_curve = self._character("target").gait_curve()
         src_curve = sample_rows(src.timing_curve, tmap(times) * src.fps)
         data = (times, tgt_curve[:, 0], src_curve[:, 0], tgt_curve[:, 1], src_curve[:, 1])
         self.gui_plot.data = tuple(np.asarray(d, np.float64) for d in data)
+        self._plot_rv_angles(tmap, times)
+        self._plot_contacts(tmap, times)
         self.gui_timing_note.content = _md(
             f"{self.draft.timing.mode}: source time ≈ {tmap.linear_fit()[0]:.3f} × target time "
             f"+ {tmap.linear_fit()[1]:.3f} s")
+
+    def _character(self, slot: str) -> Character:
+        """A clip's forward kinematics and heading, computed once per loaded clip."""
+        if slot not in self._characters:
+            self._characters[slot] = Character.of(self.clips[slot])
+        return self._characters[slot]
+
+    def _plot_rv_angles(self, tmap: Any, times: np.ndarray) -> None:
+        curves = self._rv_angles(tmap, times)
+        if curves is None:
+            self.gui_rv_plot.title = "RV angle from start: pick a mapping of a positional group"
+            self.gui_rv_plot.data = (times, np.zeros_like(times), np.zeros_like(times))
+            return
+        title, tgt_deg, src_deg = curves
+        self.gui_rv_plot.title = title
+        self.gui_rv_plot.data = (times, tgt_deg, src_deg)
+
+    def _rv_angles(self, tmap: Any, times: np.ndarray) -> tuple[str, np.ndarray, np.ndarray] | None:
+        """The selected mapping's target RV angle from start and its stylized source RV's at the
+        same target times (through the time map, with the mapping's phase), in degrees, the way
+        the solve samples it (``transfer.sample_source``); None without a positional mapping."""
+        i = self.mapping_index
+        if i is None or i >= len(self.draft.mapping):
+            return None
+        m = self.draft.mapping[i]
+        try:
+            project = self.project()
+            style = self._style_for(project)
+        except StylegraftError:  # an incomplete setup has nothing to plot yet
+            return None
+        gs = style.groups.get(m.source)
+        spec = project.target.groups[m.target[0]]
+        g = make_group(self.clips["target"].skeleton, m.target[0], spec.joints, spec.features,
+                       spec.base, spec.lead)
+        if gs is None or gs.position is None or not g.has_rv:
+            return None
+        src = unit(sample_source(gs.position.direction, tmap, times + m.phase_of(0), style.fps))
+        tgt = self._character("target").rv(int(g.base), int(g.lead))  # type: ignore[arg-type]
+        return (f"RV angle from start: {m.source} → {m.target[0]}",
+                np.degrees(rv_angle_from_start(tgt)), np.degrees(rv_angle_from_start(src)))
+
+    def _contacts(self, slot: str) -> tuple[list[str], np.ndarray]:
+        """A clip's foot names and ``[F, feet]`` detected contacts (the target's listed feet if
+        the project lists them), cached per loaded clip."""
+        if slot not in self._contact_cache:
+            c = self._character(slot)
+            sk = c.motion.skeleton
+            listed = slot == "target" and isinstance(self.draft.feet, list)
+            feet = [sk.index(n) for n in self.draft.feet] if listed \
+                else find_feet_in_motion(c.motion, pos_world=c.pos_world)
+            self._contact_cache[slot] = ([sk.names[f] for f in feet],
+                                         detect_contacts(c.pos_world, feet, c.motion.fps))
+        return self._contact_cache[slot]
+
+    def _plot_contacts(self, tmap: Any, times: np.ndarray) -> None:
+        """Each foot's contacts as a filled step in its own lane: the target's feet below, the
+        stylized source's (at the source times the time map gives) above."""
+        tgt_feet, tgt = self._contacts("target")
+        src_feet, src = self._contacts("styled")
+        fps = self.clips["styled"].fps
+        frames = np.clip(np.rint(tmap(times) * fps).astype(int), 0, len(src) - 1)
+        down = np.concatenate([tgt, src[frames], np.zeros((len(times), 1))], axis=1)
+        series = self._lane_series(tgt_feet, src_feet)
+        if [s.get("label") for s in self.gui_contacts.series[1:]] != [s["label"] for s in series]:
+            order = self.gui_contacts.order  # the feet changed: a plot with their lanes in its place
+            self.gui_contacts.remove()
+            with self._timing_tab:
+                self.gui_contacts = self._contact_plot(tgt_feet, src_feet, order)
+        lanes = np.arange(len(series), dtype=np.float64)
+        self.gui_contacts.data = (times, *(lanes + LANE_HEIGHT * down[:, :len(series)]).T)
+
+    @staticmethod
+    def _lane_series(tgt_feet: list[str], src_feet: list[str]) -> list[dict[str, Any]]:
+        lanes = [(f"target {n}", TARGET_INK, TARGET_FILL) for n in tgt_feet] \
+            + [(f"source {n}", SOURCE_INK, SOURCE_FILL) for n in src_feet]
+        return [{"label": name, "stroke": ink, "fill": fill, "fillTo": float(k), "scale": "lanes"}
+                for k, (name, ink, fill) in enumerate(lanes)] or [{"label": "no feet", "scale": "lanes"}]
+
+    def _contact_plot(self, tgt_feet: list[str], src_feet: list[str], order: float | None = None) -> Any:
+        series = self._lane_series(tgt_feet, src_feet)
+        n = len(series)
+        empty = np.zeros(2)
+        return self.server.gui.add_uplot(
+            (np.array([0.0, 1.0]), *([empty] * n)), (T_AXIS, *series),
+            scales={**SECONDS, "lanes": {"auto": False, "range": (-0.2, n - 0.1)}},
+            axes=({}, {"scale": "lanes", "show": False}),
+            title="foot contacts: target (blue) vs time-mapped stylized source (red)",
+            aspect=2.4, order=order)
 
     def _clip_time(self, slot: str, t: float) -> float:
         if SIDE_OF[slot] == "target":
@@ -488,7 +593,9 @@ class Studio:
             state.done.wait(timeout)
         return state
 
-    def _solve_job(self, project: Project) -> None:
+    def _solve_job(self, project: Project, reuse: bool = True) -> None:
+        """Solve ``project``; with ``reuse``, an edit of the last solved setup only re-solves
+        the blocks it touched (``pipeline.transfer_style``'s ``previous``: the same motion)."""
         state = self.solved
         t0 = time.perf_counter()
         try:
@@ -499,7 +606,8 @@ class Studio:
             def progress(done: int, total: int) -> None:
                 self.gui_progress.value = 10.0 + 90.0 * done / max(total, 1)
 
-            run = pipeline.transfer_style(style, self._target_for(project), project, progress)
+            previous = state.run if reuse and state.style is style else None
+            run = pipeline.transfer_style(style, self._target_for(project), project, progress, previous)
             with self._lock:
                 state.project, state.run, state.style = project, run, style
                 state.seconds = time.perf_counter() - t0
@@ -528,8 +636,9 @@ class Studio:
     def _report_markdown(run: pipeline.RunResult, seconds: float) -> str:
         r = run.report
         o = r["overall"]
+        how = " (only the blocks the edit touched)" if run.solved is not None and run.solved.partial else ""
         lines = [
-            f"**Solved** in {seconds:.2f} s — converged: {o.get('converged')}, levels: {o.get('levels')}",
+            f"**Solved**{how} in {seconds:.2f} s — converged: {o.get('converged')}, levels: {o.get('levels')}",
             "",
             "| measure | value |", "|---|---|",
             f"| positional error mean | {o['positional_error_mean_rel']:.2%} |",
@@ -565,10 +674,11 @@ class Studio:
         state = self.solved
         if state.running:
             raise StylegraftError("a solve is running; save again when it has finished")
-        if state.run is None or state.project != project:
+        if state.run is None or state.project != project or state.run.solved.partial:
             state.running = True
             state.done.clear()
-            self._solve_job(project)  # in this thread: the saved output is this project's
+            # in this thread, and in full: the saved output and report are those of `stylegraft run`
+            self._solve_job(project, reuse=False)
             if state.run is None or state.project != project:
                 raise StylegraftError(f"the solve failed: {state.error or 'see the Run tab'}")
         self.folder.check(project.report_path(), what="report")
@@ -597,10 +707,11 @@ class Studio:
         self._refresh_gui()
         if self.gui_live.value and self.solved.count and not self.solved.running:
             try:
-                self.project()
+                project = self.project()
             except StylegraftError:
                 return
-            self.solve()
+            if project != self.solved.project:  # selecting a group or mapping changes nothing to solve
+                self.solve()
 
     def _recolour(self) -> None:
         with self._lock:
@@ -763,7 +874,8 @@ class Studio:
             self._build_groups_tab(gui)
         with tabs.add_tab("Mapping"):
             self._build_mapping_tab(gui)
-        with tabs.add_tab("Timing"):
+        self._timing_tab = tabs.add_tab("Timing")
+        with self._timing_tab:
             self._build_timing_tab(gui)
         with tabs.add_tab("Run"):
             self._build_run_tab(gui)
@@ -923,6 +1035,7 @@ class Studio:
             if not self._syncing and self.gui_mapping.value != NONE:
                 self.mapping_index = int(self.gui_mapping.value.split(":")[0])
                 self._changed()
+                self._plot_timing()
 
         def edit(e: Any) -> None:
             if not self._syncing:
@@ -930,6 +1043,7 @@ class Studio:
                                   align=self.gui_align.value, phase=float(self.gui_phase.value),
                                   weight=float(self.gui_weight.value),
                                   rotate=[float(x) for x in self.gui_rotate.value])
+                self._plot_timing()  # the phase shifts the source curve
 
         act = self._act
         self.gui_map.on_click(act(lambda e: self.map_groups(self.gui_map_source.value, self.gui_map_target.value)))
@@ -947,20 +1061,28 @@ class Studio:
         self.gui_neutral_timing = gui.add_dropdown("Neutral alignment", ("dtw", "cycle", "scale"), initial_value="dtw")
         self.gui_auto_align = gui.add_button("Auto align")
         self.gui_plot_btn = gui.add_button("Plot timing")
+        self.gui_timing_note = gui.add_markdown("")
         empty = np.zeros(2)
+        self.gui_rv_plot = gui.add_uplot(
+            (np.array([0.0, 1.0]), empty, empty),
+            (T_AXIS, {"label": "target RV (deg)", "stroke": TARGET_INK, "width": 2},
+             {"label": "source RV (deg)", "stroke": SOURCE_INK, "width": 2, "dash": [6, 3]}),
+            scales=SECONDS, title="RV angle from start: pick a mapping", aspect=1.8)
+        self.gui_contacts = self._contact_plot([], [])
         self.gui_plot = gui.add_uplot(
             (np.array([0.0, 1.0]), empty, empty, empty, empty),
-            ({"label": "t (s)"}, {"label": "target height", "stroke": "#1d78e6"},
-             {"label": "source height", "stroke": "#e63946"},
+            (T_AXIS, {"label": "target height", "stroke": TARGET_INK},
+             {"label": "source height", "stroke": SOURCE_INK},
              {"label": "target speed", "stroke": "#8fb8ec", "dash": [4, 4]},
              {"label": "source speed", "stroke": "#f0a0a6", "dash": [4, 4]}),
-            title="key curves: target vs time-mapped stylized source", aspect=1.4)
-        self.gui_timing_note = gui.add_markdown("")
+            scales=SECONDS, title="gait: target vs time-mapped stylized source", aspect=1.8)
 
         def edit(e: Any) -> None:
             if not self._syncing:
                 cyc = {"auto": "auto", "true": True, "false": False}[self.gui_cyclic.value]
-                self.edit_timing(mode=self.gui_timing_mode.value, scale=float(self.gui_scale.value),
+                slid = e.target in (self.gui_scale, self.gui_offset)  # the sliders are mode scale's
+                self.edit_timing(mode="scale" if slid else self.gui_timing_mode.value,
+                                 scale=float(self.gui_scale.value),
                                  offset=float(self.gui_offset.value), cyclic=cyc,
                                  neutral=self.gui_neutral_timing.value)
                 self._plot_timing()
