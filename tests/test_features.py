@@ -206,6 +206,20 @@ def test_group_ratio_is_the_ratio_of_mean_ranges():
     assert feat.ratio == pytest.approx((r1 * a1 + r2 * a2) / (a1 + a2), rel=0.01)
 
 
+def test_a_joint_still_in_the_neutral_clip_takes_no_part_in_the_ratio():
+    """A joint swinging 1° in the neutral clip (under MIN_SWING_RAD) but 40° in the styled one does
+    not count: the group ratio and offset are those of the joints that swing (0.5 here, not ~1.8)."""
+    fps = 30.0
+    x = sine(1.0, 0.0, 1.0, fps, 4.0)
+    still, wide = np.radians(1.0) / 2, np.radians(40.0) / 2
+    neutral = np.concatenate([one_joint_rotations(Z, 0.6 * x), one_joint_rotations(Z, still * x)], axis=1)
+    styled = np.concatenate([one_joint_rotations(Z, 0.3 * x), one_joint_rotations(Z, wide * x)], axis=1)
+    ident = quat.identity((len(x), 2))
+    feat = amplitude_feature(["swings", "still"], neutral, styled, ident, ident[:, 0], fps, fps, 0.0, group="g")
+    assert feat.ratio == pytest.approx(0.5, rel=0.01)
+    assert [j.joint for j in feat.joints] == ["swings", "still"]  # still listed, for the report
+
+
 def test_near_zero_neutral_range_is_a_clear_error_naming_the_group():
     """A neutral clip that barely moves (0.2°) makes the ratio undefined: SolveError naming the group and joint."""
     fps = 30.0

@@ -213,14 +213,7 @@ def test_reported_amplitude_ratio_is_within_10_percent(demo, name):
         assert a["achieved_ratio"] == pytest.approx(a["requested_ratio"], rel=0.10), a
 
 
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=xfail(
-        "transfer._angle_constraints skips target joints swinging < 3° (MIN_SWING_RAD): the T-Rex's "
-        "FrontUpLeg.L/.R do not move in its Walk, get no angle constraint, and the arm's positional "
-        "constraint then turns them by up to 100°; re-extracted over the whole target group the ratio "
-        "is 4.34 (requested 1.54) and 5.26 (requested 1.95). The report hides it: it re-extracts over "
-        "the constrained joints only (1.54 / 1.95)")) if n == "angry-trex" else n
-    for n in AMPLITUDE_EXAMPLES])
+@pytest.mark.parametrize("name", AMPLITUDE_EXAMPLES)
 def test_amplitude_ratio_re_extracted_from_the_output_matches_the_source(demo, name):
     """§4.4 run again on the output (target stylized vs target neutral, same target groups) recovers the source's ratio within 10%."""
     ratios = reextracted_ratios(demo[name])

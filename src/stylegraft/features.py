@@ -28,6 +28,10 @@ from .errors import SolveError
 from .groups import mean_direction, to_heading, unit
 
 MIN_RANGE_RAD = np.radians(0.5)  # below this a neutral joint is considered not to move
+# A joint swinging less than this in the neutral clip has no amplitude to compare: the ratio of
+# two such small, noisy ranges means nothing, so it is left out of its group's ratio and offset
+# (on the source when extracting, on the target when constraining and when measuring).
+MIN_SWING_RAD = np.radians(3.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,16 +177,18 @@ def amplitude_feature(
         d_n, m_n = range_and_midpoint(joint_angle(rot_local_neutral[:, k], ref, axis), fps_neutral, smoothing_s)
         d_s, m_s = range_and_midpoint(joint_angle(rot_local_styled[:, k], ref, axis), fps_styled, smoothing_s)
         joints.append(JointAmplitude(name, axis, ref, d_n, d_s, m_n, m_s))
-    mean_n = float(np.mean([j.range_neutral_rad for j in joints]))
-    if mean_n < MIN_RANGE_RAD:
+    swinging = [j for j in joints if j.range_neutral_rad >= MIN_SWING_RAD]
+    if not swinging:
+        widest = max(np.degrees(j.range_neutral_rad) for j in joints)
         still = ", ".join(j.joint for j in joints)
         raise SolveError(
-            f"group {group!r}: the neutral clip barely moves ({np.degrees(mean_n):.2f}° mean range "
-            f"over {still}), so an amplitude ratio is undefined; drop the amplitude feature or "
-            "pick joints that swing in the neutral clip"
+            f"group {group!r}: the neutral clip barely moves (widest swing {widest:.2f}° over "
+            f"{still}; at least {np.degrees(MIN_SWING_RAD):.0f}° is needed), so an amplitude ratio "
+            "is undefined; drop the amplitude feature or pick joints that swing in the neutral clip"
         )
-    mean_s = float(np.mean([j.range_styled_rad for j in joints]))
-    offset = float(np.mean([j.mid_styled_rad - j.mid_neutral_rad for j in joints]))
+    mean_n = float(np.mean([j.range_neutral_rad for j in swinging]))
+    mean_s = float(np.mean([j.range_styled_rad for j in swinging]))
+    offset = float(np.mean([j.mid_styled_rad - j.mid_neutral_rad for j in swinging]))
     return AmplitudeFeature(
         ratio=mean_s / mean_n,
         offset_rad=offset,

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import metrics
 from .constraints import SolveState
-from .features import amplitude_feature
+from .features import MIN_SWING_RAD, amplitude_feature
 from .groups import mean_direction, unit
 from .solve import SolveResult, ancestor_matrix
 from .transfer import Character, GroupLink, Setup
@@ -102,8 +102,10 @@ def _link_report(lk: GroupLink, tgt: Character, out: Character, state: SolveStat
 
 
 def _amplitude_report(lk: GroupLink, tgt: Character, out: Character) -> dict[str, Any]:
+    """§4.4 run again on the output against the input over the whole target group (all but the
+    locked root): joints still in the input (< MIN_SWING_RAD) take no part, and are listed."""
     sk = tgt.motion.skeleton
-    js = np.array([c.joint for c in lk.angles])
+    js = np.array([j for j in lk.group.joints if j != 0 and j != tgt.root])
     par = sk.parents[js]
     achieved = amplitude_feature([sk.names[j] for j in js], tgt.motion.rot_local[:, js],
                                  out.motion.rot_local[:, js], tgt.rot_world[:, par], tgt.rot_heading,
@@ -111,7 +113,8 @@ def _amplitude_report(lk: GroupLink, tgt: Character, out: Character) -> dict[str
     req = float(lk.requested_ratio)
     return {"requested_ratio": req, "achieved_ratio": achieved.ratio,
             "ratio_error_rel": abs(achieved.ratio - req) / max(req, 1e-9),
-            "joints": [c.name.rsplit(" ", 1)[-1] for c in lk.angles]}
+            "joints": [c.name.rsplit(" ", 1)[-1] for c in lk.angles],
+            "still_joints": [j.joint for j in achieved.joints if j.range_neutral_rad < MIN_SWING_RAD]}
 
 
 def _unreached(setup: Setup, state: SolveState) -> list[dict[str, Any]]:

@@ -19,6 +19,7 @@ from .constraints import Constraint, JointAngle, RelativePosition, WorldPosition
 from .contacts import contact_targets, detect_contacts, find_feet_in_motion, is_in_place
 from .errors import SolveError
 from .features import (
+    MIN_SWING_RAD,
     GroupStyle,
     Style,
     amplitude_feature,
@@ -334,9 +335,6 @@ def _movers(sk, base: int, lead: int, scope: str) -> np.ndarray:
 def _reach(sk, base: int, lead: int) -> float:
     path = sk.path(base, lead)
     return float(sum(np.linalg.norm(sk.offsets[j]) for j in path[1:] if sk.parents[j] in path))
-
-
-MIN_SWING_RAD = np.radians(3.0)  # a target joint swinging less than this has no amplitude to scale
 
 
 def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, nf: int) -> list[JointAngle]:
