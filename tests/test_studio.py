@@ -229,7 +229,8 @@ def _screen_xy(page, studio: Studio, world: np.ndarray) -> tuple[float, float]:
     cam = _client(studio).camera
     rot = viser.transforms.SO3(np.asarray(cam.wxyz)).as_matrix()
     p = rot.T @ (np.asarray(world, float) - np.asarray(cam.position))
-    box = page.locator("canvas[data-engine]").first.bounding_box()  # three.js's, not a plot's
+    # three.js's canvas, not a plot's; a loaded machine's software WebGL can stall the page
+    box = page.locator("canvas[data-engine]").first.bounding_box(timeout=120_000)
     f = 0.5 * box["height"] / np.tan(cam.fov / 2)
     return box["x"] + box["width"] / 2 + f * p[0] / p[2], box["y"] + box["height"] / 2 + f * p[1] / p[2]
 
