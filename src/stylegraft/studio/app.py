@@ -34,6 +34,7 @@ from ..errors import ProjectError, StylegraftError
 from ..features import Style, sample_rows
 from ..groups import make_group, unit
 from ..io import load_motion
+from ..io.gltf import SkinnedMesh, read_skinned_mesh
 from ..metrics import rv_angle_from_start
 from ..motion import Motion
 from ..project import MappingSpec, Project, load_project, save_project, validation_problems
@@ -249,7 +250,7 @@ class Studio:
         if old is not None:
             old.remove()
         self.nodes[slot] = CharacterNode(self.server, slot, TITLES[slot], SLOTS.index(slot), view,
-                                         self._on_joint_click)
+                                         self._on_joint_click, self._skinned_mesh(slot, motion))
         self._tmap = None
         self._timing_style = None
         self._setup_cache = None
@@ -257,6 +258,18 @@ class Studio:
         self._contact_cache.pop(slot, None)
         self._recolour()
         self._update_time_range()
+
+    def _skinned_mesh(self, slot: str, motion: Motion) -> SkinnedMesh | None:
+        """The mesh of a glTF clip's file (the target's for the result); None draws bones."""
+        rel = self.draft.target if slot == "result" else getattr(self.draft, slot)
+        if not rel or Path(rel).suffix.lower() not in (".glb", ".gltf"):
+            return None
+        try:
+            mesh = read_skinned_mesh(self.folder.resolve(rel, must_exist=True))
+        except StylegraftError as exc:
+            self.show_note(f"{TITLES[slot]} drawn as bones: {exc}")
+            return None
+        return mesh if mesh.joint_names == tuple(motion.skeleton.names) else None
 
     def _drop_slot(self, slot: str) -> None:
         node = self.nodes.pop(slot, None)

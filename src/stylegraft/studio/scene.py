@@ -1,10 +1,12 @@
-"""The 3D view: each clip drawn as a bone figure with clickable joints.
+"""The 3D view: each clip drawn as a bone figure with clickable joints, glTF ones in their skin.
 
 A :class:`ClipView` holds a clip's world joint positions (from :func:`stylegraft.kinematics.forward`)
 put into display space — scaled so every character has about the same size, optionally held in
 place, and stood at its own slot along the x axis. A :class:`CharacterNode` owns the viser scene
 nodes of one slot: bone segments, one batched mesh of joint spheres (a click reports the joint as
-the instance index), group-coloured joints, representative-vector arrows and a label.
+the instance index), group-coloured joints, representative-vector arrows and a label; for a glTF
+character also its skinned mesh, semi-transparent so the joints' group colours show through, posed
+by viser's skinning from the bone transforms of :class:`SkinPose`.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ import numpy as np
 import trimesh
 import viser
 
+from .. import quat
 from ..groups import body_root
+from ..io.gltf import SkinnedMesh
 from ..kinematics import forward
 from ..motion import Motion
 from .state import UNGROUPED, Rgb
@@ -24,6 +28,8 @@ from .state import UNGROUPED, Rgb
 SLOT_SPACING = 1.6  # display units between characters
 DISPLAY_SIZE = 1.0  # a character's height in display units (half its length if it is flat)
 _SPHERE = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+MESH_COLOUR = (214, 190, 160)
+MESH_OPACITY = 0.5  # the joints inside, and their group colours, stay visible
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,6 +83,38 @@ class ClipView:
         return round(time_s * self.motion.fps) % self.num_frames
 
 
+@dataclass(frozen=True, eq=False)
+class SkinPose:
+    """A skinned mesh in a :class:`ClipView`'s display space, with its bones posed per frame.
+
+    The view maps the file's world to the display by ``to_display`` plus a per-frame shift (the
+    in-place hold); applied to the bind vertices and to every joint transform it keeps viser's
+    skinning ``pose @ inv(bind)`` equal to the skinned file mesh, displayed.
+    """
+
+    vertices: np.ndarray  # [V, 3] bind vertices, display frame (shifted as frame 0)
+    faces: np.ndarray  # [T, 3]
+    weights: np.ndarray  # [V, J] dense skin weights, one column per skeleton joint
+    bind_wxyz: np.ndarray  # [J, 4]
+    bind_pos: np.ndarray  # [J, 3]
+    wxyz: np.ndarray  # [F, J, 4] bone rotations per frame, display frame
+    pos: np.ndarray  # [F, J, 3] bone positions per frame, display frame
+
+    @classmethod
+    def of(cls, view: ClipView, mesh: SkinnedMesh) -> SkinPose:
+        rot_world, pos_world = forward(view.motion)
+        root = body_root(view.motion)
+        shift = view.pos[:, root] - view.to_display(pos_world[:, root])  # [F, 3]
+        turn = quat.from_matrix(view.turn)
+        weights = np.zeros((mesh.num_vertices, view.motion.skeleton.num_joints), np.float32)
+        np.add.at(weights, (np.arange(mesh.num_vertices)[:, None], mesh.joints), mesh.weights)
+        return cls(
+            (view.to_display(mesh.positions) + shift[0]).astype(np.float32), mesh.faces, weights,
+            quat.mul(turn, mesh.bind_rot), view.to_display(mesh.bind_pos) + shift[0],
+            quat.mul(turn, rot_world).astype(np.float32),
+            (view.to_display(pos_world) + shift[:, None]).astype(np.float32))
+
+
 def _facing_z(root_path: np.ndarray) -> np.ndarray:
     """[3, 3] yaw about +y that turns the clip's overall walking direction to +z."""
     travel = root_path[-1] - root_path[0]
@@ -91,7 +129,8 @@ class CharacterNode:
     """The scene nodes of one character slot."""
 
     def __init__(self, server: viser.ViserServer, slot: str, title: str, index: int,
-                 view: ClipView, on_joint: Callable[[str, int], None]) -> None:
+                 view: ClipView, on_joint: Callable[[str, int], None],
+                 mesh: SkinnedMesh | None = None) -> None:
         self.server = server
         self.slot = slot
         self.view = view
@@ -121,6 +160,12 @@ class CharacterNode:
                                             position=(0.0, float(view.pos[0, :, 1].max()) + 0.15, 0.0))
         self.rv_node = None
         self.goal_node = None
+        self.skin = SkinPose.of(view, mesh) if mesh is not None else None
+        self.mesh = None if self.skin is None else server.scene.add_mesh_skinned(
+            f"{root}/mesh", self.skin.vertices, self.skin.faces, bone_wxyzs=self.skin.bind_wxyz,
+            bone_positions=self.skin.bind_pos, skin_weights=self.skin.weights, color=MESH_COLOUR,
+            opacity=MESH_OPACITY, side="double", cast_shadow=False, receive_shadow=False)
+        self._pose_mesh()
 
     def _segments(self, p: np.ndarray) -> np.ndarray:
         return np.stack([p[self._bone_parent], p[self._bone_child]], axis=1)
@@ -131,7 +176,17 @@ class CharacterNode:
         p = self.view.pos[self.frame]
         self.bones.points = self._segments(p)
         self.joints.batched_positions = p
+        self._pose_mesh()
         self._draw_arrows(p)
+
+    def _pose_mesh(self) -> None:
+        """Bone transforms of the shown frame (a loop over joints: viser sets bones one by one)."""
+        if self.mesh is None or self.skin is None:
+            return
+        wxyz, pos = self.skin.wxyz[self.frame], self.skin.pos[self.frame]
+        for bone, q, t in zip(self.mesh.bones, wxyz, pos):
+            bone.wxyz = q
+            bone.position = t
 
     def set_colours(self, colours: np.ndarray, arrows: list[tuple[int, int, Rgb]],
                     goals: list[tuple[int, np.ndarray, Rgb]] | None = None) -> None:
@@ -179,4 +234,6 @@ class CharacterNode:
         return self.view.pos[self.frame, joint] + np.asarray(self.frame_node.position)
 
     def remove(self) -> None:
+        if self.mesh is not None:
+            self.mesh.remove()
         self.frame_node.remove()
