@@ -80,7 +80,7 @@ def _region(pg, st: Studio) -> tuple[slice, slice]:
     world = node.view.pos[node.frame] + np.asarray(node.frame_node.position)
     rot = viser.transforms.SO3(np.asarray(cam.wxyz)).as_matrix()
     p = (world - np.asarray(cam.position)) @ rot  # camera frame, OpenCV axes
-    box = pg.locator("canvas").first.bounding_box()
+    box = pg.locator("canvas[data-engine]").first.bounding_box()  # three.js's, not a plot's
     f = 0.5 * box["height"] / np.tan(cam.fov / 2)
     x = box["x"] + box["width"] / 2 + f * p[:, 0] / p[:, 2]
     y = box["y"] + box["height"] / 2 + f * p[:, 1] / p[:, 2]
