@@ -252,7 +252,8 @@ def test_foot_sliding_is_no_worse_than_the_input(demo, name):
     o = d.report["overall"]
     assert o["foot_sliding_after"] <= o["foot_sliding_before"] + 1e-3 * d.target.skeleton.height()
     after = metrics.foot_sliding(d.after.pos_world, d.setup.feet, d.setup.contacts, d.target.fps)
-    assert after == pytest.approx(o["foot_sliding_after"], rel=1e-6, abs=1e-12)
+    # abs: the written file's decimal precision, seen once the feet are held to ~1e-9 units/s
+    assert after == pytest.approx(o["foot_sliding_after"], rel=1e-6, abs=1e-6 * d.target.skeleton.height())
 
 
 @per_example()

@@ -434,7 +434,7 @@ def solve(problem: Problem, options: SolveOptions | None = None,
             result.converged = True
             break
         spacing = max(opts.min_spacing, spacing // 2)
-    rot = _exact_pass(red, blocks, rot, opts.refine_iterations, opts.damping)
+    rot = _exact_pass(red, blocks, rot, opts.iterations, opts.damping)
     full = m.rot_local.copy()
     full[:, red.joints] = rot
     rot = full
@@ -449,14 +449,16 @@ def _exact_pass(red: Reduced, blocks: list[Block], rot: np.ndarray, iterations: 
 
     A planted foot must not move at all: what the spline levels leave of a foot's error, ~0.1%
     of the leg (the damped least-norm step's bias, ``lambda J d``), slid the spider's feet by
-    0.1 units/s. This pass takes the least change from the solved motion itself, so the bias
-    scales with that tiny change and the feet end up held.
+    0.1 units/s. Here every Gauss-Newton step is the least change from the current motion, so
+    nothing pulls back towards the reference and the error goes to zero.
     """
     exact = [b for b in blocks if any(c.exact for c in b.constraints)]
     if not exact:
         return rot
     chunks = np.array_split(np.arange(len(rot)), -(-len(rot) // CHUNK_FRAMES))
-    return np.concatenate([_ik(red, exact, rot[c], c, iterations, damping, ref=rot[c]) for c in chunks])
+    for _ in range(iterations):  # each step from where the last one ended: no pull back, no bias
+        rot = np.concatenate([_ik(red, exact, rot[c], c, 1, damping, ref=rot[c]) for c in chunks])
+    return rot
 
 
 def resolve(problem: Problem, previous: SolveResult, changed_joints: np.ndarray,
