@@ -1038,6 +1038,8 @@ class Studio:
         self.gui_mirror = gui.add_checkbox("Mirror", False)
         self.gui_mode = gui.add_dropdown("Mode", ("replace", "delta"), initial_value="replace")
         self.gui_align = gui.add_dropdown("Align", ("neutral", "rest"), initial_value="neutral")
+        self.gui_posture = gui.add_dropdown("Posture", ("clip", "sampled"), initial_value="clip",
+                                            hint="held posture: the whole stylized clip's, or the sampled frames'")
         self.gui_phase = gui.add_number("Phase (s)", 0.0, step=0.05)
         self.gui_weight = gui.add_number("Weight", 1.0, min=0.01, step=0.1)
         self.gui_rotate = gui.add_vector3("Rotate (deg)", (0.0, 0.0, 0.0), step=1.0)
@@ -1053,7 +1055,8 @@ class Studio:
         def edit(e: Any) -> None:
             if not self._syncing:
                 self.edit_mapping(mirror=bool(self.gui_mirror.value), mode=self.gui_mode.value,
-                                  align=self.gui_align.value, phase=float(self.gui_phase.value),
+                                  align=self.gui_align.value, posture=self.gui_posture.value,
+                                  phase=float(self.gui_phase.value),
                                   weight=float(self.gui_weight.value),
                                   rotate=[float(x) for x in self.gui_rotate.value])
                 self._plot_timing()  # the phase shifts the source curve
@@ -1062,7 +1065,8 @@ class Studio:
         self.gui_map.on_click(act(lambda e: self.map_groups(self.gui_map_source.value, self.gui_map_target.value)))
         self.gui_unmap.on_click(act(lambda e: self.unmap_groups(self.gui_map_source.value, self.gui_map_target.value)))
         self.gui_mapping.on_update(act(pick))
-        for h in (self.gui_mirror, self.gui_mode, self.gui_align, self.gui_phase, self.gui_weight, self.gui_rotate):
+        for h in (self.gui_mirror, self.gui_mode, self.gui_align, self.gui_posture, self.gui_phase,
+                  self.gui_weight, self.gui_rotate):
             h.on_update(act(edit))
         self.gui_show_align.on_update(act(lambda e: self._recolour()))
 
@@ -1221,6 +1225,7 @@ class Studio:
         self.gui_mirror.value = m.mirror
         self.gui_mode.value = m.mode
         self.gui_align.value = m.align
+        self.gui_posture.value = m.posture
         self.gui_phase.value = float(m.phase if not isinstance(m.phase, list) else m.phase[0])
         self.gui_weight.value = float(m.weight)
         self.gui_rotate.value = tuple(float(x) for x in m.rotate)
