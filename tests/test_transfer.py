@@ -278,3 +278,25 @@ def test_held_posture_is_the_clips_and_the_motion_keeps_its_shape():
     assert np.allclose(metrics.rv_angle_from_start(held), metrics.rv_angle_from_start(rows), atol=1e-9)
     shift = np.degrees(np.arccos(mean_direction(rows) @ clip_mean))
     assert shift > 5.0  # the case moves the posture, so the test would see a no-op
+
+
+def test_scaled_swings_stay_within_the_angle_range_and_are_met(tmp_path):
+    """The CMU right shoulder swings 98° in its walk; the angry arm's ratio 1.95 would ask for 192°,
+    past the 180° where rotation-vector angles wrap. Targets are held within ±150° of the mean pose,
+    and the solved arm meets them (the wrapped targets were missed by up to 296° and spun the arm)."""
+    from conftest import shared_path
+    from stylegraft.constraints import JointAngle
+    from stylegraft.transfer import MAX_JOINT_ANGLE_RAD
+
+    cmu = shared_path("cmu", "131_01.bvh")
+    arm = {"joints": ["Shoulder_R", "UpperArm_R", "LowerArm_R", "Hand_R"], "features": ["amplitude"]}
+    p = project(tmp_path, "angry", cmu, {"arm": arm},
+                {"arm": {"joints": ["RightCollar", "RightShoulder", "RightElbow", "RightWrist"]}},
+                [{"source": "arm", "target": "arm"}], feet="none")
+    run = run_project(p, write=False)
+    angles = [c for c in run.setup.problem.constraints if isinstance(c, JointAngle)]
+    assert any(c.name.endswith("RightShoulder") for c in angles)
+    assert max(np.abs(c.target_rad).max() for c in angles) <= MAX_JOINT_ANGLE_RAD + 1e-12
+    shoulder = next(c for c in angles if c.name.endswith("RightShoulder"))
+    got = joint_angle(run.motion.rot_local[:, shoulder.joint], shoulder.ref_rot, shoulder.axis_local)
+    assert np.degrees(np.abs(got - shoulder.target_rad).max()) < 10.0

@@ -337,6 +337,12 @@ def _reach(sk, base: int, lead: int) -> float:
     return float(sum(np.linalg.norm(sk.offsets[j]) for j in path[1:] if sk.parents[j] in path))
 
 
+# Scaled swings are held within this of the joint's mean pose: the angle is measured on rotation
+# vectors, which wrap at 180° (the CMU shoulder's 98° swing times the angry 1.95 asked for 192°,
+# wrapped, and the arm spun; jitter 11x).
+MAX_JOINT_ANGLE_RAD = np.radians(150.0)
+
+
 def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, nf: int) -> list[JointAngle]:
     amp = gs.amplitude
     sk = tgt.motion.skeleton
@@ -356,7 +362,8 @@ def _angle_constraints(gs: GroupStyle, g: Group, tgt: Character, m: np.ndarray, 
         span, mid = range_and_midpoint(angle, tgt.motion.fps, 0.05)
         if span < MIN_SWING_RAD:
             continue  # the ratio of a swing this small is mostly noise
-        target = mid + amp.ratio * (angle - mid) + amp.offset_relative * span
+        target = np.clip(mid + amp.ratio * (angle - mid) + amp.offset_relative * span,
+                         -MAX_JOINT_ANGLE_RAD, MAX_JOINT_ANGLE_RAD)
         out.append(JointAngle(
             name=f"{gs.name}->{g.name} angle {sk.names[j]}", active=np.ones(nf, bool), rows=1,
             tol_mean=0.03 * span, tol_max=0.1 * span + np.radians(1.0), error_scale=span,
