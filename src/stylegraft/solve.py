@@ -34,8 +34,9 @@ from .motion import Motion
 from .skeleton import Skeleton
 
 MAX_STEP_RAD = 0.5  # trust region per Gauss-Newton step and joint
-SECONDARY_DAMPING = 1e-3
-CHUNK_FRAMES = 2048  # frames per batched IK solve: bounds memory on 100k-frame clips  # secondary (joint-angle) rows often conflict: keep their solve tame
+SECONDARY_DAMPING = 1e-3  # secondary (joint-angle) rows often conflict: keep their solve tame
+EXACT_ITERATIONS = 8  # of the per-frame pass on exact constraints: the spider's feet to 1e-12 units/s
+CHUNK_FRAMES = 2048  # frames per batched IK solve: bounds memory on 100k-frame clips
 
 
 @dataclass(eq=False)
@@ -434,7 +435,7 @@ def solve(problem: Problem, options: SolveOptions | None = None,
             result.converged = True
             break
         spacing = max(opts.min_spacing, spacing // 2)
-    rot = _exact_pass(red, blocks, rot, opts.iterations, opts.damping)
+    rot = _exact_pass(red, blocks, rot, EXACT_ITERATIONS, opts.damping)
     full = m.rot_local.copy()
     full[:, red.joints] = rot
     rot = full
