@@ -224,6 +224,22 @@ def test_changed_input_reruns_only_its_jobs(inputs, cluster, tmp_path):
     assert load_motion(tmp_path / "batch-output" / "snake" / "s60_tired.bvh").num_frames == 75
 
 
+def test_local_workers_start_with_stylegraft_imported_and_one_thread(monkeypatch):
+    """Local workers are forked with stylegraft already imported and one BLAS/OpenMP thread."""
+    from stylegraft.batch import _Cluster
+
+    threads = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+    for k in threads:
+        monkeypatch.delenv(k, raising=False)
+    cluster = _Cluster(None, 1)
+    try:
+        info = cluster.client.run(lambda: ("stylegraft.pipeline" in sys.modules,
+                                           [os.environ.get(k) for k in threads]))
+    finally:
+        cluster.close()
+    assert list(info.values()) == [(True, ["1", "1", "1"])]
+
+
 def test_unreachable_scheduler_is_one_clear_error(inputs, tmp_path, monkeypatch):
     """A scheduler nobody listens on is a BatchError naming the address."""
     monkeypatch.setattr("stylegraft.batch.CONNECT_TIMEOUT_S", 1.0)

@@ -20,6 +20,7 @@ status, error and quality numbers. See ``docs/batch.md``.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import hashlib
 import json
@@ -753,28 +754,67 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+# What every job imports, loaded once by the forkserver that forks the local workers.
+_WORKER_PRELOAD = ["distributed", "stylegraft.pipeline", "stylegraft.batch"]
+# One thread per worker process: two workers each with a BLAS/OpenMP pool as wide as the machine
+# would fight over the same cores (a user's own setting of these wins).
+_WORKER_THREAD_ENV = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+# the statistical profiler samples every worker's stack every 10 ms; nobody reads it here
+_LOCAL_CONFIG: dict[str, Any] = {"distributed.worker.profile.enabled": False}
+# forked from a server that has imported stylegraft already: spawned workers each spent ~2 s of
+# CPU importing numpy/scipy/numba/distributed, all at once on the same cores
+_FORKSERVER_CONFIG = {"distributed.worker.multiprocessing-method": "forkserver"}
+
+
+def _start_forkserver() -> bool:
+    """Start the forkserver of local workers with stylegraft imported; False where there is none.
+
+    Started before Dask is imported here, so its imports overlap this process's cluster start.
+    The thread variables must be set before it starts: a forked worker keeps the server's
+    environment, not the one Dask sets before starting a worker.
+    """
+    import multiprocessing
+    import multiprocessing.forkserver
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return False
+    multiprocessing.get_context("forkserver").set_forkserver_preload(_WORKER_PRELOAD)
+    for k in _WORKER_THREAD_ENV:  # Dask's nanny sets them in this process too, for spawned workers
+        os.environ.setdefault(k, "1")
+    multiprocessing.forkserver.ensure_running()
+    return True
+
+
 class _Cluster:
     """A Dask client on a new LocalCluster or on an existing scheduler."""
 
     def __init__(self, scheduler: str | None, workers: int) -> None:
+        forkserver = scheduler is None and _start_forkserver()
         try:
+            import dask
             from distributed import Client, LocalCluster
         except ImportError:  # pragma: no cover - a dependency
             raise BatchError("stylegraft batch needs Dask distributed: pip install distributed") from None
         self.cluster = None
-        if scheduler is None:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                        silence_logs=logging.ERROR)
-            self.client = Client(self.cluster)
-            self.address = self.cluster.scheduler_address
-        else:
-            try:
-                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError) as exc:
-                raise BatchError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); "
-                                 "start it with `dask scheduler` and check the address") from None
-            self.address = scheduler
+        # closed in reverse: the client, the local cluster, then the Dask settings made for it
+        with contextlib.ExitStack() as stack:
+            if scheduler is None:
+                config = {**_LOCAL_CONFIG, **(_FORKSERVER_CONFIG if forkserver else {})}
+                # held while the cluster lives: a nanny restarting a dead worker reads it again
+                stack.enter_context(dask.config.set(config))
+                self.cluster = stack.enter_context(LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR))
+                self.client = stack.enter_context(Client(self.cluster))
+                self.address = self.cluster.scheduler_address
+            else:
+                try:
+                    self.client = stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT_S))
+                except (OSError, TimeoutError) as exc:
+                    raise BatchError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); "
+                                     "start it with `dask scheduler` and check the address") from None
+                self.address = scheduler
+            self._stack = stack.pop_all()
 
     def check_workers(self, folders: list[Path], timeout_s: float = 60.0) -> int:
         try:
@@ -794,11 +834,7 @@ class _Cluster:
         return len(info)
 
     def close(self) -> None:
-        try:
-            self.client.close()
-        finally:
-            if self.cluster is not None:
-                self.cluster.close()
+        self._stack.close()
 
 
 def run_batch(manifest_path: str | os.PathLike, output_dir: str | os.PathLike | None = None,
@@ -912,7 +948,10 @@ def _execute(plan: Plan, to_run: list[Job], outcomes: dict[int, JobOutcome], rel
     if pending:
         tell(phase="extracting")
     futures: dict[Any, Job] = {}
-    for job in to_run:
+    # Dask starts ready tasks in the order they were submitted: largest clips first, so that the
+    # last jobs are short ones and the workers finish together rather than one waiting on a long job.
+    sizes = {job.target: job.target.stat().st_size for job in to_run}
+    for job in sorted(to_run, key=lambda j: sizes[j.target], reverse=True):
         fut = client.submit(job_task, style_args[job.style], str(job.target), plan.projects[job.character],
                             str(job.output), job.animation, job.style, pure=False,
                             key=f"job-{job.style}-{job.character}-{job.target.stem}-{_uid()}")
