@@ -31,7 +31,7 @@ from . import quat
 from .constraints import Constraint, SolveState
 from .kinematics import forward_arrays
 from .motion import Motion
-from .skeleton import Skeleton
+from .skeleton import Skeleton, ancestor_matrix
 
 MAX_STEP_RAD = 0.5  # trust region per Gauss-Newton step and joint
 SECONDARY_DAMPING = 1e-3  # secondary (joint-angle) rows often conflict: keep their solve tame
@@ -87,16 +87,6 @@ class SolveResult:
     options: SolveOptions | None = None
     met: dict[str, np.ndarray] = field(default_factory=dict)  # per constraint: [levels] within tolerance
     partial: bool = False  # only some blocks were solved again (resolve): levels report those
-
-
-def ancestor_matrix(parents: np.ndarray) -> np.ndarray:
-    """[J, J] bool: entry [c, k] is True when k is a proper ancestor of c."""
-    n = len(parents)
-    anc = np.zeros((n, n), dtype=bool)
-    for c in range(1, n):
-        anc[c] = anc[parents[c]]
-        anc[c, parents[c]] = True
-    return anc
 
 
 @dataclass
