@@ -9,14 +9,12 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import shared_bvh_files
-from stylegraft.io import load_motion
-from stylegraft.kinematics import forward
-
 from typer.testing import CliRunner
 
 from stylegraft.cli import app
+from stylegraft.io import load_motion
+from stylegraft.kinematics import forward
 
 CLI = [sys.executable, "-m", "stylegraft.cli"]
 
@@ -37,8 +35,8 @@ def declared(path) -> dict:
     """What a BVH file declares, counted from its text independently of our reader."""
     text = path.read_text(errors="replace")
     return {
-        "joints": len(re.findall(r"^\s*(ROOT|JOINT)\s", text, flags=re.M)),
-        "end_sites": len(re.findall(r"^\s*End\s+Site", text, flags=re.M)),
+        "joints": len(re.findall(r"^\s*(ROOT|JOINT)\s", text, flags=re.MULTILINE)),
+        "end_sites": len(re.findall(r"^\s*End\s+Site", text, flags=re.MULTILINE)),
         "frames": int(re.search(r"Frames:\s*(\d+)", text).group(1)),
         "fps": 1.0 / float(re.search(r"Frame Time:\s*([0-9.eE+-]+)", text).group(1)),
     }

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from stylegraft import metrics
+from stylegraft import metrics, pipeline, transfer
 from stylegraft.constraints import SolveState
 from stylegraft.demo import EXAMPLES, example_projects
 from stylegraft.features import amplitude_feature
@@ -19,7 +19,6 @@ from stylegraft.groups import mean_direction, unit
 from stylegraft.io import load_motion
 from stylegraft.io.gltf import list_animations
 from stylegraft.motion import Motion
-from stylegraft import pipeline, transfer
 from stylegraft.pipeline import RunResult
 from stylegraft.solve import ancestor_matrix
 from stylegraft.transfer import Character, Setup

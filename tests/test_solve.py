@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
-from stylegraft import quat, solve as solve_mod
+from stylegraft import quat
+from stylegraft import solve as solve_mod
 from stylegraft.constraints import RelativePosition, WorldPosition
 from stylegraft.kinematics import forward
 from stylegraft.metrics import bone_length_error
@@ -182,7 +183,7 @@ def test_stiffer_joints_move_less():
     moved_soft, moved_stiff = turned_by(ref, soft, A[0]).mean(), turned_by(ref, stiff, A[0]).mean()
     # one redundant degree of freedom: the weighted least-norm optimum itself only drops to ~0.67x
     assert moved_stiff < 0.8 * moved_soft, (moved_soft, moved_stiff)
-    others = lambda m: sum(turned_by(ref, m, j).mean() for j in A[1:])  # noqa: E731
+    others = lambda m: sum(turned_by(ref, m, j).mean() for j in A[1:])
     assert others(stiff) > others(soft)
 
 

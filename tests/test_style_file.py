@@ -194,7 +194,7 @@ def test_one_style_file_drives_two_targets(extracted, tmp_path):
         assert_meets_the_numbers(run.report)
         assert load_motion(tmp_path / f"{ex.name}.bvh").num_frames == FRAMES
         runs.append(run)
-    req = lambda run: {g["source"]: g["amplitude"]["requested_ratio"] for g in run.report["groups"] if g.get("amplitude")}  # noqa: E731
+    req = lambda run: {g["source"]: g["amplitude"]["requested_ratio"] for g in run.report["groups"] if g.get("amplitude")}
     assert req(runs[0]) == req(runs[1]) == {k: style.groups[k].amplitude.ratio for k in ("swing_L", "swing_R")}
 
 

@@ -285,6 +285,7 @@ def test_scaled_swings_stay_within_the_angle_range_and_are_met(tmp_path):
     past the 180° where rotation-vector angles wrap. Targets are held within ±150° of the mean pose,
     and the solved arm meets them (the wrapped targets were missed by up to 296° and spun the arm)."""
     from conftest import shared_path
+
     from stylegraft.constraints import JointAngle
     from stylegraft.transfer import MAX_JOINT_ANGLE_RAD
 

@@ -33,7 +33,7 @@ def inspect_file(path: str | os.PathLike, animation: str | None = None) -> dict[
         "joints": sk.num_joints,
         "joint_names": list(sk.names),
         "parents": sk.parents.tolist(),
-        "end_sites": int(len(sk.end_site_parents)),
+        "end_sites": len(sk.end_site_parents),
         "frames": motion.num_frames,
         "fps": motion.fps,
         "duration_s": motion.duration,

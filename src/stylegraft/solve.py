@@ -121,7 +121,7 @@ def partition(constraints: list[Constraint], var_joints: np.ndarray, stiffness: 
     """
     var = set(var_joints.tolist())
     groups = _shared_mover_groups(constraints, var)
-    drives = lambda a, b: any(  # noqa: E731
+    drives = lambda a, b: any(
         ancestors[p, j] for j in _movers(a, var) for c in b for p in _points(c))
     groups = _merge_cycles(groups, drives)
     order = _drivers_first(groups, drives)

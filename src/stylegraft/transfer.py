@@ -24,11 +24,11 @@ from .features import (
     Style,
     amplitude_feature,
     axis_in_heading,
+    bridge_seams,
     dominant_axis,
     joint_angle,
     mean_rotation,
     positional_feature,
-    bridge_seams,
     range_and_midpoint,
     sample_rows,
 )
@@ -185,7 +185,7 @@ def source_time_map(style: Style, target: Character, spec: Any) -> timing.TimeMa
     if spec.mode == "cycle":
         try:
             return timing.align_cycles(target.gait_curve(), target.motion.fps, style.timing_curve, style.fps)
-        except Exception as exc:  # noqa: BLE001 - a clip without a cycle falls back to scale
+        except Exception as exc:
             if not isinstance(exc, SolveError):
                 raise
             return timing.scale_offset(1.0, spec.offset, style.duration, cyclic)

@@ -39,7 +39,14 @@ from ..metrics import rv_angle_from_start
 from ..motion import Motion
 from ..project import MappingSpec, Project, load_project, save_project, validation_problems
 from ..style_file import save_style
-from ..transfer import Character, Setup, build_problem, extract_style, sample_source, source_time_map
+from ..transfer import (
+    Character,
+    Setup,
+    build_problem,
+    extract_style,
+    sample_source,
+    source_time_map,
+)
 from .paths import Folder, PathRefused
 from .scene import SLOT_SPACING, CharacterNode, ClipView
 from .state import SIDES, UNGROUPED, Draft, GroupDraft, Side, edit_mapping, edit_spec
