@@ -137,6 +137,24 @@ def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> Non
     assert studio.draft.target_groups["head"].joints == ["Neck8", "Neck11", "Neck14", "Head"]
 
 
+def test_mapping_posture_is_edited_saved_and_opened_again(studio: Studio, project_dir: Path) -> None:
+    """The Mapping tab's *Posture* reaches the project (and the solve), and opens back from the file."""
+    studio.load_clips("neutral.bvh", "sad.bvh", "dragon.bvh")
+    for j in ("Chest", "Neck", "Head"):
+        studio.toggle_joint("source", j)
+    studio.new_group("target", "head")
+    for j in ("Neck8", "Neck11", "Neck14", "Head"):
+        studio.toggle_joint("target", j)
+    studio.map_groups("group1", "head")
+    assert studio.project().mapping[0].posture == "clip"
+    studio.gui_posture.value = "sampled"  # what the dropdown does in the page
+    _wait(lambda: studio.project().mapping[0].posture == "sampled", what="the posture edit")
+    studio.save("posture.yaml", output="posture_out.bvh")
+    studio.open_project("posture.yaml")
+    assert load_project(project_dir / "posture.yaml").mapping[0].posture == "sampled"
+    assert studio.gui_posture.value == "sampled"
+
+
 def _dragon_case_project(folder: Path) -> str:
     """The bench's sad-human-to-dragon setup (head, two wings) as a project file in ``folder``."""
     case = bench.get_case("dragon")
