@@ -46,7 +46,7 @@ from pydantic import (
 
 from . import __version__
 from .errors import ProjectError, StylegraftError
-from .io import MOTION_SUFFIXES, atomic_write
+from .io import MOTION_SUFFIXES, atomic_write, file_sha256
 from .project import (
     GroupSpec,
     MappingSpec,
@@ -362,15 +362,6 @@ class Plan:
         cmd = ["stylegraft", "transfer", str(self.styles[job.style].path), str(job.target),
                "--mapping", str(self.character_yaml(job.character)), "-o", str(job.output)]
         return cmd + (["--animation", job.animation] if job.animation else [])
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 of a file's bytes (as :func:`stylegraft.style_file.file_sha256`, without its imports)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _digest(data: Any) -> str:

@@ -13,11 +13,11 @@ from typing import Any
 from . import __version__
 from .errors import ProjectError, unknown_name
 from .features import Style
-from .io import atomic_write, load_motion, save_motion
+from .io import atomic_write, file_sha256, load_motion, save_motion
 from .motion import Motion
 from .project import Project
 from .report import quality_report
-from .style_file import file_sha256, load_style
+from .style_file import load_style
 from .transfer import build_problem, extract_style, problem_changes, retransfer, transfer
 
 

@@ -6,7 +6,6 @@ readable anywhere, no pickle.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -20,14 +19,6 @@ from .io import atomic_write
 
 FORMAT = "stylegraft-style"
 VERSION = 1
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def _arr(x: np.ndarray) -> list:

@@ -7,6 +7,7 @@ interrupted write never leaves a partial file behind.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import tempfile
 from collections.abc import Iterator
@@ -17,6 +18,15 @@ from ..errors import FormatError
 from ..motion import Motion
 
 MOTION_SUFFIXES = (".bvh", ".gltf", ".glb")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes, read in 1 MiB blocks (provenance in style files, batch manifests)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 @contextlib.contextmanager
