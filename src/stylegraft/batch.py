@@ -57,6 +57,7 @@ from .project import (
     TimingSpec,
     load_project,
     load_yaml_file,
+    problems_error,
     save_project,
     validation_problems,
 )
@@ -282,17 +283,7 @@ def load_manifest(path: str | os.PathLike) -> Manifest:
         return Manifest.model_validate({**data, "base_dir": Path(os.path.abspath(path)).parent})
     except ValidationError as exc:
         problems = [p.replace(".[key]:", " (the name):") for p in validation_problems(exc, Manifest)]
-        raise _manifest_error(str(path), problems) from None
-
-
-def _manifest_error(name: str, problems: list[str]) -> ProjectError:
-    if len(problems) == 1:
-        error = ProjectError(f"{name}: {problems[0]}")
-    else:
-        lines = "\n".join(f"  {p}" for p in problems)
-        error = ProjectError(f"{name}: {len(problems)} problems in the batch manifest:\n{lines}")
-    error.problems = problems  # type: ignore[attr-defined]
-    return error
+        raise problems_error(str(path), problems, "the batch manifest") from None
 
 
 def _is_glob(s: str) -> bool:
@@ -541,7 +532,7 @@ def plan_batch(manifest: Manifest, output_dir: str | os.PathLike | None = None,
         jobs += char_jobs
     _check_outputs(jobs, target_sha, problems)
     if problems:
-        raise _manifest_error(name or f"batch manifest in {m.base_dir}", problems)
+        raise problems_error(name or f"batch manifest in {m.base_dir}", problems, "the batch manifest")
     return Plan(m, out, styles, projects, jobs)
 
 

@@ -996,12 +996,13 @@ def _misspelt_required(errors: list[dict[str, Any]], model: type[BaseModel]) -> 
     return found
 
 
-def _project_error(name: str, problems: list[str]) -> ProjectError:
+def problems_error(name: str, problems: list[str], what: str = "the project file") -> ProjectError:
+    """One ProjectError for a file's validation problems: one line, or a count and a line each."""
     if len(problems) == 1:
         error = ProjectError(f"{name}: {problems[0]}")
     else:
         lines = "\n".join(f"  {p}" for p in problems)
-        error = ProjectError(f"{name}: {len(problems)} problems in the project file:\n{lines}")
+        error = ProjectError(f"{name}: {len(problems)} problems in {what}:\n{lines}")
     error.path = name  # type: ignore[attr-defined]
     error.problems = problems  # type: ignore[attr-defined]
     return error
@@ -1111,9 +1112,9 @@ def project_from_dict(
                 line = f"{_fmt_loc(loc)}: {msg}"
                 if line not in problems:
                     problems.append(line)
-        raise _project_error(name, problems) from None
+        raise problems_error(name, problems) from None
     if problems:
-        raise _project_error(name, problems)
+        raise problems_error(name, problems)
     return project
 
 
