@@ -173,6 +173,15 @@ def test_batch_equals_single_transfers_and_reruns_nothing(inputs, reference, clu
     assert all(j.quality is not None for j in skipped)  # quality numbers kept from the run
 
 
+def _recorded_done(out: Path) -> int:
+    """Jobs the batch's state file records as done (0 while it is not written yet)."""
+    try:
+        state = json.loads((out / STATE_DIR / "state.json").read_text())
+    except (OSError, ValueError):
+        return 0
+    return sum(1 for e in state.get("jobs", {}).values() if e.get("status") == "done")
+
+
 def test_killed_batch_resumes_without_partial_or_duplicate_outputs(inputs, reference, cluster, tmp_path):
     """SIGKILL the whole `stylegraft batch` process group (client and its own LocalCluster of
     2 workers) mid-way; a re-run completes the batch."""
@@ -182,9 +191,9 @@ def test_killed_batch_resumes_without_partial_or_duplicate_outputs(inputs, refer
     log = (tmp_path / "stderr.txt").open("wb")
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=log)
     deadline = time.monotonic() + 90
-    try:
+    try:  # kill once some jobs are done *and recorded* (the state is saved at most every 0.5 s)
         while time.monotonic() < deadline and proc.poll() is None:
-            if len([p for p in out.glob("*/*.bvh")]) >= 6:
+            if len(list(out.glob("*/*.bvh"))) >= 6 and _recorded_done(out) >= 1:
                 break
             time.sleep(0.02)
     finally:
