@@ -158,12 +158,13 @@ class Skeleton:
         return ancestor_matrix(self.parents)
 
     def distance_matrix(self, joints: np.ndarray | list[int]) -> np.ndarray:
-        """[n, n] topological distances between ``joints``, through their deepest common
-        ancestor (all pairs at once: a Python pair loop was 37% of a batch job)."""
+        """[n, n] topological distances between ``joints``, all pairs at once (a Python pair loop
+        was 37% of a batch job). Two joints share exactly their deepest common ancestor's
+        ancestors-or-self, depth + 1 of them, so one product of the [n, J] ancestor-or-self rows
+        counts them."""
         js = np.asarray(joints, dtype=np.int64)
-        up = self.ancestors[js] | (np.arange(len(self)) == js[:, None])  # ancestor-or-self
-        shared = up[:, None, :] & up[None, :, :]
-        common_depth = np.where(shared, self.depth, -1).max(axis=-1)
+        up = (self.ancestors[js] | (np.arange(len(self)) == js[:, None])).astype(np.int32)
+        common_depth = up @ up.T - 1
         return (self.depth[js][:, None] + self.depth[js][None, :] - 2 * common_depth).astype(np.int64)
 
     def subtree(self, joint: int) -> np.ndarray:
