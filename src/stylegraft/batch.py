@@ -372,15 +372,20 @@ def _extraction_key(project: Project) -> str:
     })
 
 
+def _existing_style(name: str, path: Path, problems: list[str], missing: str) -> PlannedStyle | None:
+    """A saved style file as planned, keyed by its hash; None (and ``missing`` noted) if absent."""
+    if not path.is_file():
+        problems.append(missing)
+        return None
+    return PlannedStyle(name, path, file_sha256(path))
+
+
 def _plan_style(m: Manifest, name: str, entry: StyleEntry, state_dir: Path,
                 problems: list[str]) -> PlannedStyle | None:
     where = f"styles.{name}"
     if entry.file is not None:
         path = m.resolve(entry.file)
-        if not path.is_file():
-            problems.append(f"{where}.file: no such style file {path}; check the path")
-            return None
-        return PlannedStyle(name, path, file_sha256(path))
+        return _existing_style(name, path, problems, f"{where}.file: no such style file {path}; check the path")
     if entry.project is not None:
         try:
             project = load_project(m.resolve(entry.project))
@@ -389,10 +394,7 @@ def _plan_style(m: Manifest, name: str, entry: StyleEntry, state_dir: Path,
             return None
         if project.style is not None:
             path = project.resolve(project.style)
-            if not path.is_file():
-                problems.append(f"{where}.project: its style file {path} does not exist")
-                return None
-            return PlannedStyle(name, path, file_sha256(path))
+            return _existing_style(name, path, problems, f"{where}.project: its style file {path} does not exist")
         where += ".project"
     else:
         assert entry.source is not None
