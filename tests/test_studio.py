@@ -117,8 +117,8 @@ def test_project_outside_the_folder_is_refused(project_dir: Path, tmp_path: Path
         st.stop()
 
 
-def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> None:
-    """Setup through the Python API, save, and `run_project` on the YAML writes the same BVH."""
+def _map_human_head_to_dragon_head(studio: Studio) -> None:
+    """Load the three clips, group the human's and the dragon's heads, map one onto the other."""
     studio.load_clips("neutral.bvh", "sad.bvh", "dragon.bvh")
     for j in ("Chest", "Neck", "Head"):
         studio.toggle_joint("source", j)
@@ -126,6 +126,11 @@ def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> Non
     for j in ("Neck8", "Neck11", "Neck14", "Head"):
         studio.toggle_joint("target", j)
     studio.map_groups("group1", "head")
+
+
+def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> None:
+    """Setup through the Python API, save, and `run_project` on the YAML writes the same BVH."""
+    _map_human_head_to_dragon_head(studio)
     written = studio.save("api.yaml", output="api_out.bvh")
     assert [p.name for p in written] == ["api.yaml", "api_out.bvh", "api_out.report.json", "api.style.json"]
     cli = load_project(project_dir / "api.yaml")
@@ -139,13 +144,7 @@ def test_saved_project_matches_the_cli(studio: Studio, project_dir: Path) -> Non
 
 def test_mapping_posture_is_edited_saved_and_opened_again(studio: Studio, project_dir: Path) -> None:
     """The Mapping tab's *Posture* reaches the project (and the solve), and opens back from the file."""
-    studio.load_clips("neutral.bvh", "sad.bvh", "dragon.bvh")
-    for j in ("Chest", "Neck", "Head"):
-        studio.toggle_joint("source", j)
-    studio.new_group("target", "head")
-    for j in ("Neck8", "Neck11", "Neck14", "Head"):
-        studio.toggle_joint("target", j)
-    studio.map_groups("group1", "head")
+    _map_human_head_to_dragon_head(studio)
     assert studio.project().mapping[0].posture == "clip"
     studio.gui_posture.value = "sampled"  # what the dropdown does in the page
     _wait(lambda: studio.project().mapping[0].posture == "sampled", what="the posture edit")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -203,31 +204,27 @@ class CharacterNode:
     def _draw_arrows(self, p: np.ndarray, rebuild: bool = False) -> None:
         r = self.view.radius
         pts = np.array([[p[b], p[lead]] for b, lead, _ in self.arrows], np.float32).reshape(-1, 2, 3)
-        stale = rebuild or (self.rv_node is not None and len(pts) != len(self.rv_node.points))
-        if stale and self.rv_node is not None:
-            self.rv_node.remove()
-            self.rv_node = None
-        if len(pts):
-            if self.rv_node is None:
-                cols = np.array([c for _, _, c in self.arrows], np.uint8)
-                self.rv_node = self.server.scene.add_arrows(
-                    f"{self.root}/rv", pts, cols, shaft_radius=0.5 * r, head_radius=1.3 * r,
-                    head_length=3.0 * r)
-            else:
-                self.rv_node.points = pts
+        rebuild_rv = rebuild or (self.rv_node is not None and len(pts) != len(self.rv_node.points))
+        self.rv_node = self._arrow_node(self.rv_node, "rv", pts, [c for _, _, c in self.arrows],
+                                        rebuild_rv, 0.5 * r, 1.3 * r, 3.0 * r)
         gpts = np.array([[p[b], p[b] + g[self.frame % len(g)]] for b, g, _ in self.goals],
                         np.float32).reshape(-1, 2, 3)
-        if rebuild and self.goal_node is not None:
-            self.goal_node.remove()
-            self.goal_node = None
-        if len(gpts):
-            if self.goal_node is None:
-                cols = np.array([c for _, _, c in self.goals], np.uint8)
-                self.goal_node = self.server.scene.add_arrows(
-                    f"{self.root}/goal", gpts, cols, shaft_radius=0.35 * r, head_radius=1.0 * r,
-                    head_length=3.0 * r)
-            else:
-                self.goal_node.points = gpts
+        self.goal_node = self._arrow_node(self.goal_node, "goal", gpts, [c for _, _, c in self.goals],
+                                          rebuild, 0.35 * r, 1.0 * r, 3.0 * r)
+
+    def _arrow_node(self, node: Any, name: str, pts: np.ndarray, colours: list[Rgb], rebuild: bool,
+                    shaft: float, head: float, head_length: float) -> Any:
+        """Move an arrows node to ``pts``; made (again) when missing or when ``rebuild``."""
+        if rebuild and node is not None:
+            node.remove()
+            node = None
+        if not len(pts):
+            return node
+        if node is None:
+            return self.server.scene.add_arrows(f"{self.root}/{name}", pts, np.array(colours, np.uint8),
+                                                shaft_radius=shaft, head_radius=head, head_length=head_length)
+        node.points = pts
+        return node
 
     def joint_position(self, joint: int) -> np.ndarray:
         """World (scene) position of ``joint`` at the shown frame."""
